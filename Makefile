@@ -1,0 +1,31 @@
+# Two commands: `make demo` runs the main job, `make test` runs the tests. Both build .venv.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+DEMO ?= pipelines/quickstart.toml
+DEMO_OUT ?= runs/demo
+
+.PHONY: demo test venv bench clean
+
+venv: $(STAMP)
+
+# torch first, pinned: the CPU wheel on this machine's disk. An unpinned torch pulls CUDA.
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q torch==2.13.0
+	$(BIN)/pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/cbtools run $(DEMO) --out $(DEMO_OUT)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_log.py
+
+clean:
+	rm -rf runs .pytest_cache

@@ -1,0 +1,157 @@
+"""The `cbtools` command: the Typer app, the generic commands, and the one error boundary.
+
+Every domain adds its stage commands through `cbtools/<domain>/commands.py:register(app)`.
+Heavy libraries are imported inside the commands, so `cbtools --help` stays instant.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from cbtools.errors import BadInput, CbtoolsError
+
+app = typer.Typer(
+    name="cbtools",
+    help="Construction-robotics toolkit: every stage reads and writes MCAP logs.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+DOMAINS = ("lfd", "twin", "pose")
+
+
+@app.command()
+def info(log: Path = typer.Argument(..., help="An MCAP log."),
+         as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
+    """Channels, types, counts, time span, attachments and the provenance record of LOG."""
+    from cbtools.log.info import describe, render
+
+    summary = describe(log)
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2, sort_keys=True))
+    else:
+        render(summary)
+
+
+@app.command()
+def export(log: Path = typer.Argument(..., help="An MCAP log."),
+           topic: str = typer.Option(..., "--topic", "-t", help="The topic to export."),
+           fmt: str = typer.Option("parquet", "--format", "-f", help="parquet or csv."),
+           output: Path = typer.Option(..., "-o", "--output", help="The table file to write."),
+           force: bool = typer.Option(False, "--force", help="Overwrite an existing output.")):
+    """One topic as a table (one row per message, nested fields flattened)."""
+    from cbtools.log.export import export_topic
+
+    rows = export_topic(log, topic, fmt, output, force=force)
+    typer.echo(f"wrote {rows} rows of {topic} to {output}", err=True)
+
+
+@app.command()
+def view(logs: List[Path] = typer.Argument(..., help="One or more MCAP logs."),
+         save: Optional[Path] = typer.Option(None, "--save", help="Write an .rrd file "
+                                             "instead of opening a viewer (works headless)."),
+         force: bool = typer.Option(False, "--force", help="Overwrite an existing --save file.")):
+    """Show logs in Rerun: standard types via Rerun's MCAP loader, cbtools types by cbtools."""
+    from cbtools.stage import check_output
+    from cbtools.view.render import view_logs
+
+    if save is not None:
+        check_output(save, logs, force)
+    out = view_logs(logs, save)
+    if out is not None:
+        typer.echo(f"wrote {out}", err=True)
+
+
+@app.command("run")
+def run_pipeline(pipeline: Path = typer.Argument(..., help="A pipelines/*.toml file."),
+                 out: Path = typer.Option(..., "--out", help="Directory for the stage outputs."),
+                 force: bool = typer.Option(False, "--force", help="Rerun every stage, "
+                                            "ignoring the cache."),
+                 set_: List[str] = typer.Option([], "--set", help="Override a parameter: "
+                                                "STAGE.KEY=VALUE (TOML value)."),
+                 quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output.")):
+    """Run a pipeline's stages in order, skipping those whose inputs and params are unchanged."""
+    from cbtools.pipeline.runner import print_summary, run_file
+
+    results = run_file(pipeline, out, force=force, overrides=set_, quiet=quiet)
+    print_summary(results)
+
+
+@app.command("filter")
+def filter_cmd(log: Path = typer.Argument(..., help="An MCAP log."),
+               output: Path = typer.Option(..., "-o", "--output", help="The log to write."),
+               include: List[str] = typer.Option([], "--include", "-i",
+                                                 help="Topic regex to keep (anchored)."),
+               exclude: List[str] = typer.Option([], "--exclude", "-x",
+                                                 help="Topic regex to drop (anchored)."),
+               start: Optional[str] = typer.Option(None, "--start", help="ns or RFC 3339."),
+               end: Optional[str] = typer.Option(None, "--end", help="ns or RFC 3339."),
+               force: bool = typer.Option(False, "--force", help="Overwrite the output.")):
+    """Copy a log keeping some topics and a time range (messages copied byte for byte)."""
+    from cbtools.cli_util import invoke, parse_time_ns
+
+    invoke("filter", [log], output, {"include": include, "exclude": exclude,
+                                     "start_ns": parse_time_ns(start, "--start"),
+                                     "end_ns": parse_time_ns(end, "--end")}, force=force)
+
+
+@app.command()
+def merge(logs: List[Path] = typer.Argument(..., help="Two or more MCAP logs."),
+          output: Path = typer.Option(..., "-o", "--output", help="The log to write."),
+          force: bool = typer.Option(False, "--force", help="Overwrite the output.")):
+    """Merge logs into one (a topic present in several must carry one type)."""
+    from cbtools.cli_util import invoke
+
+    invoke("merge", logs, output, {}, force=force)
+
+
+@app.command()
+def stages():
+    """List every registered stage and its parameters."""
+    import dataclasses
+
+    from cbtools.stage import all_stages
+
+    for name, spec in sorted(all_stages().items()):
+        fields = ", ".join(f.name for f in dataclasses.fields(spec.config))
+        typer.echo(f"{name:20s} {fields}")
+
+
+def _register_domains() -> None:
+    for domain in DOMAINS:
+        name = f"cbtools.{domain}.commands"
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name in (name, f"cbtools.{domain}"):
+                continue
+            raise
+        module.register(app)
+
+
+_register_domains()
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point: CbtoolsError -> one line on stderr and its exit code; bugs keep traces.
+
+    Typer's standalone mode handles usage errors (exit 2) and --help itself.
+    """
+    try:
+        app(args=argv, prog_name="cbtools")
+    except CbtoolsError as exc:
+        typer.echo(f"cbtools: error: {exc}", err=True)
+        sys.exit(exc.exit_code)
+    except KeyboardInterrupt:
+        sys.exit(130)
+
+
+__all__ = ["app", "main", "BadInput"]

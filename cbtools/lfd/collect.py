@@ -1,0 +1,234 @@
+"""The scripted expert: ceiling-tile demonstrations as a person gives them in the simulator.
+
+The expert carries the (already gripped) tile from below the grid into the target cell the
+way installers do: tilt the tile and yaw it so that its cut through the grid plane runs along
+the opening's diagonal, push it up *in its own plane* (so that cut stays put) until it clears
+the flanges, level and square it in the plenum, then lower it onto the flanges.
+
+Human variability (seeded): tilt/yaw/clearances differ per demonstration, segment speeds
+differ, the person idles between segments, the recording rate differs (2,000-6,000 samples),
+and a smooth tremor of a few mm and 1-2 degrees rides on the motion (smaller during the
+final careful placement). Every demonstration is checked against the scene's boxes; a try
+that touches the grid or a duct is discarded, as a person would redo it.
+
+Poses are tile poses in the world frame, (N, 7) [x, y, z, qx, qy, qz, qw].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from cbtools.sim import ceiling as C
+
+SIDES = ((1, 45.0), (-1, -45.0))
+"""Insertion options (tilt sign, yaw deg): the tile's raised edge swings towards -x+y or -x-y."""
+
+
+@dataclass(frozen=True)
+class ExpertStyle:
+    """How much one person's demonstrations vary."""
+
+    speed: tuple[float, float] = (0.12, 0.30)
+    """Range of the mean speed of a segment, m/s."""
+    turn_speed_deg: tuple[float, float] = (25.0, 50.0)
+    """Range of the mean turning speed of a segment, deg/s."""
+    pause_s: tuple[float, float] = (0.3, 2.5)
+    """Range of an idle pause between segments, s."""
+    pause_prob: float = 0.5
+    """Chance of a pause after each segment."""
+    samples: tuple[int, int] = (2000, 6000)
+    """Range of the number of recorded samples."""
+    pos_noise_m: float = 0.003
+    """Std of the smooth positional tremor, m."""
+    rot_noise_deg: float = 1.5
+    """Std of the smooth orientation tremor, deg."""
+    placement_noise_scale: float = 0.15
+    """Tremor scale during the final descent onto the flanges (careful placement)."""
+    tilt_deg: tuple[float, float] = (50.0, 60.0)
+    """Range of the insertion tilt, deg."""
+    yaw_jitter_deg: float = 4.0
+    """Half-range of the yaw about the nominal +/-45 deg, deg."""
+    start_spread_m: float = 0.04
+    """Std of the start position about the nominal start, m."""
+
+    def __post_init__(self):
+        lo, hi = self.samples
+        if not (2 <= lo <= hi):
+            raise ValueError(f"samples range {self.samples} must be increasing and >= 2")
+        if self.pos_noise_m < 0 or self.rot_noise_deg < 0:
+            raise ValueError("noise levels must be >= 0")
+
+
+@dataclass(frozen=True)
+class Demo:
+    """One demonstration: tile poses over time."""
+
+    name: str
+    t_ns: np.ndarray
+    """(N,) int64 sample times, ns."""
+    poses: np.ndarray
+    """(N, 7) tile poses, world frame."""
+    target: tuple[int, int]
+    side: int
+    """Index into SIDES of the insertion the expert chose."""
+
+
+def nominal_start(cell: C.CellSpec) -> np.ndarray:
+    """Where the expert starts below the target cell: tile level, ~0.9 m under the grid, (3,)."""
+    return C.cell_center(*cell.target) + np.array([-0.25, 0.0, -0.90])
+
+
+def keyframes(cell: C.CellSpec, start: np.ndarray, side: int, tilt_deg: float, yaw_deg: float,
+              below: float = 0.05, above: float = 0.045, level_h: float = 0.16,
+              start_yaw_deg: float = 0.0) -> tuple[np.ndarray, list[str]]:
+    """Keyframe tile poses (K, 7) of one installation and the segment names between them."""
+    sigma, _ = SIDES[side]
+    th = np.radians(tilt_deg)
+    half, t = C.TILE_SIZE[0] / 2, C.TILE_SIZE[2]
+    c = C.cell_center(*cell.target)
+    mid = c - [0.0, 0.0, C.FLANGE_THICKNESS / 2]
+    r_ins = Rotation.from_euler("z", yaw_deg, degrees=True) * Rotation.from_euler("x", sigma * tilt_deg, degrees=True)
+    u = r_ins.apply([0.0, sigma * 1.0, 0.0])               # in-plane "up" (z component sin th)
+    # the tile's vertical half extent when tilted: half sin th + t/2 cos th
+    vert = half * np.sin(th) + t / 2 * np.cos(th)
+    lam_in = -(vert + C.FLANGE_THICKNESS / 2 + below) / np.sin(th)
+    lam_out = (vert + C.FLANGE_THICKNESS / 2 + above) / np.sin(th)
+    rest = cell.target_center()
+    level_yawed = Rotation.from_euler("z", yaw_deg, degrees=True)
+    poses = [
+        (start, Rotation.from_euler("z", start_yaw_deg, degrees=True)),
+        (mid + (lam_in - 0.12) * u, r_ins),                  # lined up under the opening
+        (mid + lam_out * u, r_ins),                          # pushed through in its own plane
+        (rest + [0.0, 0.0, level_h], level_yawed),           # levelled in the plenum
+        (rest + [0.0, 0.0, level_h], Rotation.identity()),   # squared with the grid
+        (rest + [0.0, 0.0, 0.03], Rotation.identity()),      # hovering over the flanges
+        (rest + [0.0, 0.0, 0.002], Rotation.identity()),     # set down (2 mm to release)
+    ]
+    names = ["approach", "insert", "level", "square", "lower", "place"]
+    return np.array([np.r_[p, r.as_quat()] for p, r in poses]), names
+
+
+def _min_jerk(s: np.ndarray) -> np.ndarray:
+    return 10 * s**3 - 15 * s**4 + 6 * s**5
+
+
+def _smooth_noise(rng: np.random.Generator, t: np.ndarray, dims: int, std: float, hz: float = 0.7) -> np.ndarray:
+    """Band-limited noise of standard deviation `std` sampled at times t (s): (N, dims)."""
+    if std == 0:
+        return np.zeros((len(t), dims))
+    k = max(4, int(np.ceil((t[-1] - t[0]) * hz)) + 2)
+    knots = np.linspace(t[0], t[-1], k)
+    vals = rng.normal(0.0, std, size=(k, dims))
+    return np.stack([np.interp(t, knots, vals[:, d]) for d in range(dims)], -1) * np.sqrt(1.5)
+
+
+def _timeline(key: np.ndarray, names: list[str], rng: np.random.Generator, style: ExpertStyle):
+    """Segment start/end times with human speeds and pauses; returns (t0, t1) arrays, total."""
+    t, t0s, t1s = 0.0, [], []
+    for k, name in enumerate(names):
+        dist = np.linalg.norm(key[k + 1, :3] - key[k, :3])
+        ang = np.degrees((Rotation.from_quat(key[k + 1, 3:]) * Rotation.from_quat(key[k, 3:]).inv()).magnitude())
+        slow = 0.35 if name in ("lower", "place") else 1.0     # careful near the flanges
+        dur = max(dist / (rng.uniform(*style.speed) * slow), ang / rng.uniform(*style.turn_speed_deg), 0.4)
+        t0s.append(t)
+        t += dur
+        t1s.append(t)
+        if rng.random() < style.pause_prob:
+            t += rng.uniform(*style.pause_s)
+    return np.array(t0s), np.array(t1s), t + rng.uniform(0.2, 1.0)
+
+
+def sample_motion(key: np.ndarray, names: list[str], rng: np.random.Generator,
+                  style: ExpertStyle) -> tuple[np.ndarray, np.ndarray]:
+    """Times (N,) s and noisy tile poses (N, 7) along the keyframes, human style."""
+    t0s, t1s, total = _timeline(key, names, rng, style)
+    n = int(rng.integers(style.samples[0], style.samples[1] + 1))
+    t = np.sort(rng.uniform(0.0, total, n))
+    t[0], t[-1] = 0.0, total
+    seg = np.clip(np.searchsorted(t0s, t, side="right") - 1, 0, len(names) - 1)
+    s = np.clip((t - t0s[seg]) / (t1s[seg] - t0s[seg]), 0.0, 1.0)
+    s = _min_jerk(s)
+    pos = key[seg, :3] + s[:, None] * (key[seg + 1, :3] - key[seg, :3])
+    rots = Rotation.from_quat(key[:, 3:])
+    quat = np.empty((n, 4))
+    for k in range(len(names)):
+        m = seg == k
+        if m.any():
+            quat[m] = Slerp([0.0, 1.0], rots[k:k + 2])(s[m]).as_quat()
+    # tremor, calmer during the careful placement at the end
+    scale = np.where(np.isin(seg, [names.index("lower"), names.index("place")]), style.placement_noise_scale, 1.0)
+    scale = np.convolve(scale, np.ones(51) / 51, mode="same")
+    scale[-25:] = scale[-26]
+    pos = pos + scale[:, None] * _smooth_noise(rng, t, 3, style.pos_noise_m)
+    pos = pos + scale[:, None] * rng.normal(0.0, 0.0003, size=pos.shape)      # sensor jitter
+    tremor = Rotation.from_rotvec(scale[:, None] * _smooth_noise(rng, t, 3, np.radians(style.rot_noise_deg)))
+    quat = (tremor * Rotation.from_quat(quat)).as_quat()
+    quat *= np.sign(quat[:, 3:4] + 1e-12)                  # one hemisphere (qw >= 0)
+    return t, np.c_[pos, quat]
+
+
+def collides(cell: C.CellSpec, poses: np.ndarray, margin: float = 0.003) -> bool:
+    """Does the tile touch any grid bar, obstacle or the deck along `poses` (N, 7)?
+
+    The last 1 % of the motion (setting the tile down on its own flanges) is exempt."""
+    keep = poses[: max(1, int(len(poses) * 0.99))]
+    return bool(C.tile_overlaps(keep[::3], cell.boxes(), margin=margin).any())
+
+
+def choose_side(cell: C.CellSpec, start: np.ndarray) -> int:
+    """The first insertion option (SIDES order) whose nominal motion clears the scene."""
+    for side in range(len(SIDES)):
+        key, names = keyframes(cell, start, side, 55.0, SIDES[side][1])
+        dense = _dense_path(key)
+        if not C.tile_overlaps(dense[:-20], cell.boxes(), margin=0.02).any():
+            return side
+    return 0
+
+
+def _dense_path(key: np.ndarray, per_segment: int = 60) -> np.ndarray:
+    out = []
+    s = np.linspace(0.0, 1.0, per_segment)
+    for k in range(len(key) - 1):
+        pos = key[k, :3] + s[:, None] * (key[k + 1, :3] - key[k, :3])
+        q = Slerp([0.0, 1.0], Rotation.from_quat(key[k:k + 2, 3:]))(s).as_quat()
+        out.append(np.c_[pos, q])
+    return np.vstack(out)
+
+
+def expert_demo(cell: C.CellSpec, start: np.ndarray | None, rng: np.random.Generator,
+                style: ExpertStyle = ExpertStyle(), name: str = "demo", t0_ns: int = 0,
+                side: int | None = None, max_tries: int = 30) -> Demo:
+    """One collision-free demonstration into `cell` from `start` (3,) (None: the nominal start)."""
+    start = nominal_start(cell) if start is None else np.asarray(start, float)
+    side = choose_side(cell, start) if side is None else side
+    for _ in range(max_tries):
+        tilt = rng.uniform(*style.tilt_deg)
+        yaw = SIDES[side][1] + rng.uniform(-style.yaw_jitter_deg, style.yaw_jitter_deg)
+        key, names = keyframes(cell, start, side, tilt, yaw, below=rng.uniform(0.04, 0.08),
+                               above=rng.uniform(0.04, 0.07), level_h=rng.uniform(0.13, 0.2),
+                               start_yaw_deg=rng.normal(0.0, 1.0))
+        t, poses = sample_motion(key, names, rng, style)
+        if not collides(cell, poses):
+            t_ns = t0_ns + np.round(t * 1e9).astype(np.int64)
+            return Demo(name, t_ns, poses, tuple(cell.target), side)
+    raise RuntimeError(f"the expert found no collision-free demonstration into cell {cell.target}")
+
+
+def collect_demos(targets=C.DEMO_TARGETS, per_target: int = 4, seed: int = 0,
+                  style: ExpertStyle = ExpertStyle(), obstacles=C.SITE_DUCTS) -> list[Demo]:
+    """`per_target` demonstrations into each target cell from similar starts, recorded one
+    after another on one clock. Names: ``cell<ix>_<iy>_<k>``."""
+    rng = np.random.default_rng(seed)
+    demos, t0 = [], 0
+    for target in targets:
+        cell = C.CellSpec(target=tuple(target), obstacles=tuple(obstacles))
+        for k in range(per_target):
+            start = nominal_start(cell) + rng.normal(0.0, style.start_spread_m, 3)
+            name = f"cell{target[0]}_{target[1]}_{k}".replace("-", "m")
+            d = expert_demo(cell, start, rng, style, name=name, t0_ns=t0)
+            demos.append(d)
+            t0 = int(d.t_ns[-1]) + 5_000_000_000
+    return demos

@@ -1,0 +1,399 @@
+"""Generalized cylinder from aligned demonstrations (§3.5.1-3.5.3, Eq 3.11-3.12, 3.16-3.19).
+
+API (stable)
+------------
+build_gc(aligned, *, n_angles=64, section_window=10, orientation_window=7,
+         object_size=(0.595, 0.595, 0.01), plane_axis=(0, 0, 1), tangent_window=2) -> GC
+    aligned : (M, n, 7) aligned demos, xyz [m] + quaternion xyzw, one frame (M >= 2).
+GC.boundary() -> (n, A, 3)      sampled cross-section curves, world frame
+GC.radius_at(theta) -> (n,)     boundary radius of every cross-section at angle theta
+GC.locate(p) -> Location        which cross-section holds p, its eta and theta
+GC.translated(offset) -> GC     the same cylinder moved by offset (Algorithm 3, translate)
+rotation_minimizing_frames(curve, tangents) -> (n, 3, 3)
+area_eq316(radii, dradii, angles) -> (n,)  Eq 3.16 (with Green's 1/2)
+
+Conventions: ``frames[s]`` is world_R_section with columns [v, xi, t] (normal, binormal,
+tangent), a proper rotation (det +1; [N, N x T, T] would be left-handed). Frames are
+rotation-minimizing (double reflection, Wang et al. 2008), so they never flip on straight
+segments the way Frenet frames do. A cross-section's boundary is a periodic cubic spline
+rho(theta) through the demos' points in polar coordinates of its normal plane, so the curve
+(rho cos theta, rho sin theta) is closed and passes through every demo.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from cbtools.lfd import quat as Q
+
+
+@dataclass(frozen=True)
+class GCParams:
+    n_angles: int = 64
+    """Samples of each cross-section boundary over [0, 2 pi)."""
+    section_window: int = 10
+    """Half window (samples) in which each demo's crossing of a cross-section plane is sought."""
+    orientation_window: int = 7
+    """Half window (samples) of the quaternion average at each cross-section."""
+    object_size: tuple[float, float, float] = (0.595, 0.595, 0.01)
+    """Carried object's bounding box (m), its own frame; half its diagonal sets the critical zone."""
+    plane_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    """Object axis that is the installation plane's normal once installed (object frame)."""
+    tangent_window: int = 2
+    """Half window (samples) of the central difference giving the directrix tangent."""
+
+    def __post_init__(self):
+        if self.n_angles < 8:
+            raise ValueError(f"n_angles must be >= 8, got {self.n_angles}")
+        for name in ("section_window", "orientation_window", "tangent_window"):
+            if getattr(self, name) < (1 if name == "tangent_window" else 0):
+                raise ValueError(f"{name} must be >= 0 (tangent_window >= 1), got {getattr(self, name)}")
+        if len(self.object_size) != 3 or min(self.object_size) <= 0:
+            raise ValueError(f"object_size must be three positive lengths, got {self.object_size}")
+
+
+@dataclass(frozen=True)
+class Location:
+    index: int
+    """Cross-section whose plane is nearest to the point (among those whose boundary holds it)."""
+    eta: float
+    """Eq 3.14 similarity ratio |p Gamma| / |g Gamma| at that cross-section (<= 1 inside)."""
+    theta: float
+    """Angle of the point in the cross-section's (v, xi) plane (rad)."""
+    plane_distance: float
+    """Distance of the point from that cross-section's plane (m)."""
+    inside: bool
+
+
+@dataclass(frozen=True)
+class GC:
+    directrix: np.ndarray
+    """(n, 3) Eq 3.12 centre axis Gamma(s), the mean of the demos (m, input frame)."""
+    frames: np.ndarray
+    """(n, 3, 3) world_R_section, columns [v, xi, t]."""
+    angles: np.ndarray
+    """(A,) boundary sample angles (rad) in the (v, xi) plane."""
+    radii: np.ndarray
+    """(n, A) boundary radius (m) at each angle."""
+    section_points: np.ndarray
+    """(M, n, 3) where each demo crosses each cross-section plane (m, input frame)."""
+    areas: np.ndarray
+    """(n,) Eq 3.16 cross-section areas (m^2)."""
+    insertion_index: int
+    """Minimum-area cross-section (the insertion point)."""
+    critical_indices: np.ndarray
+    """(K,) cross-sections with a critical orientation (§3.5.3), ascending."""
+    critical_orientations: np.ndarray
+    """(K, 4) xyzw, Eq 3.17-3.19 average at each critical index."""
+    mean_orientations: np.ndarray
+    """(n, 4) xyzw average orientation of the demos at every cross-section."""
+    plane_point: np.ndarray
+    """(3,) a point of the installation plane (the directrix end)."""
+    plane_normal: np.ndarray
+    """(3,) unit normal of the installation plane."""
+    demos: np.ndarray
+    """(M, n, 7) the aligned demos the cylinder was built from."""
+    params: GCParams = field(default_factory=GCParams)
+
+    @property
+    def n(self) -> int:
+        return len(self.directrix)
+
+    def boundary(self) -> np.ndarray:
+        """(n, A, 3) boundary points, Eq 3.11: G = Gamma + x v + y xi."""
+        x = self.radii * np.cos(self.angles)
+        y = self.radii * np.sin(self.angles)
+        return (self.directrix[:, None, :] + x[..., None] * self.frames[:, None, :, 0]
+                + y[..., None] * self.frames[:, None, :, 1])
+
+    def radius_at(self, theta: float, rows: slice | np.ndarray = slice(None)) -> np.ndarray:
+        """Boundary radius at angle theta of the cross-sections ``rows`` (periodic, linear)."""
+        a = len(self.angles)
+        f = (theta % (2 * np.pi)) / (2 * np.pi) * a
+        i0 = int(np.floor(f)) % a
+        u = f - np.floor(f)
+        r = self.radii[rows]
+        return (1 - u) * r[..., i0] + u * r[..., (i0 + 1) % a]
+
+    def local(self, p: np.ndarray, s: int) -> np.ndarray:
+        """Coordinates (x, y, z) of point p in cross-section s's frame."""
+        return self.frames[s].T @ (np.asarray(p, float) - self.directrix[s])
+
+    def locate(self, p: np.ndarray, plane_tol: float | None = None) -> Location:
+        """Where p sits: the nearest cross-section plane (within plane_tol) whose boundary holds p.
+
+        plane_tol defaults to the largest directrix step, so a point on a plane is found.
+        """
+        p = np.asarray(p, float)
+        d = p - self.directrix
+        loc = np.einsum("nji,nj->ni", self.frames, d)  # (n, 3)
+        theta = np.arctan2(loc[:, 1], loc[:, 0])
+        r = np.hypot(loc[:, 0], loc[:, 1])
+        a = len(self.angles)
+        f = (theta % (2 * np.pi)) / (2 * np.pi) * a
+        i0 = np.floor(f).astype(int) % a
+        u = f - np.floor(f)
+        rows = np.arange(self.n)
+        g = (1 - u) * self.radii[rows, i0] + u * self.radii[rows, (i0 + 1) % a]
+        eta = np.where(g > 1e-12, r / np.maximum(g, 1e-12), np.where(r > 1e-9, np.inf, 0.0))
+        if plane_tol is None:
+            steps = np.linalg.norm(np.diff(self.directrix, axis=0), axis=1)
+            plane_tol = max(float(steps.max(initial=0.0)), 1e-6)
+        pd = np.abs(loc[:, 2])
+        ok = (eta <= 1.0 + 1e-9) & (pd <= plane_tol)
+        if ok.any():
+            s = int(np.flatnonzero(ok)[np.argmin(pd[ok])])
+            return Location(s, float(eta[s]), float(theta[s]), float(pd[s]), True)
+        s = int(np.argmin(pd + 1e3 * np.maximum(eta - 1.0, 0.0) * np.maximum(g, 1e-3)))
+        return Location(s, float(eta[s]), float(theta[s]), float(pd[s]), False)
+
+    def translated(self, offset: np.ndarray) -> "GC":
+        """The same cylinder moved by offset (m): Algorithm 3's translate(D, p_t)."""
+        o = np.asarray(offset, float).reshape(3)
+        demos = self.demos.copy()
+        demos[..., :3] += o
+        return replace(self, directrix=self.directrix + o, section_points=self.section_points + o,
+                       plane_point=self.plane_point + o, demos=demos)
+
+
+def tangents(curve: np.ndarray, half: int) -> np.ndarray:
+    """Unit tangents (n, 3) by central differences over +-half samples; stalls borrow a neighbour's."""
+    n = len(curve)
+    i = np.arange(n)
+    d = curve[np.minimum(i + half, n - 1)] - curve[np.maximum(i - half, 0)]
+    norm = np.linalg.norm(d, axis=1)
+    good = norm > 1e-12
+    if not good.any():
+        raise ValueError("the mean of the demonstrations never moves; no cross-sections exist")
+    src = np.where(good, i, -1)
+    fwd = np.maximum.accumulate(src)
+    first = int(np.flatnonzero(good)[0])
+    fwd[fwd < 0] = first
+    return d[fwd] / norm[fwd, None]
+
+
+def rotation_minimizing_frames(curve: np.ndarray, tan: np.ndarray) -> np.ndarray:
+    """Double-reflection rotation-minimizing frames (Wang et al. 2008), (n, 3, 3) [v, xi, t]."""
+    n = len(curve)
+    t0 = tan[0]
+    e = np.eye(3)[int(np.argmin(np.abs(t0)))]
+    r = e - np.dot(e, t0) * t0
+    r /= np.linalg.norm(r)
+    rs = np.empty((n, 3))
+    rs[0] = r
+    c = curve.tolist()
+    tl = tan.tolist()
+    rx, ry, rz = r
+    for i in range(n - 1):
+        v1 = (c[i + 1][0] - c[i][0], c[i + 1][1] - c[i][1], c[i + 1][2] - c[i][2])
+        c1 = v1[0] * v1[0] + v1[1] * v1[1] + v1[2] * v1[2]
+        ti, tn = tl[i], tl[i + 1]
+        if c1 > 1e-20:  # reflect r and t in the plane bisecting the chord
+            k = 2.0 / c1 * (v1[0] * rx + v1[1] * ry + v1[2] * rz)
+            lx, ly, lz = rx - k * v1[0], ry - k * v1[1], rz - k * v1[2]
+            k = 2.0 / c1 * (v1[0] * ti[0] + v1[1] * ti[1] + v1[2] * ti[2])
+            tlx, tly, tlz = ti[0] - k * v1[0], ti[1] - k * v1[1], ti[2] - k * v1[2]
+        else:
+            lx, ly, lz = rx, ry, rz
+            tlx, tly, tlz = ti
+        v2 = (tn[0] - tlx, tn[1] - tly, tn[2] - tlz)
+        c2 = v2[0] * v2[0] + v2[1] * v2[1] + v2[2] * v2[2]
+        if c2 > 1e-20:  # second reflection maps the reflected tangent onto the next one
+            k = 2.0 / c2 * (v2[0] * lx + v2[1] * ly + v2[2] * lz)
+            lx, ly, lz = lx - k * v2[0], ly - k * v2[1], lz - k * v2[2]
+        # Re-orthogonalise against the next tangent (round-off and stalls).
+        k = lx * tn[0] + ly * tn[1] + lz * tn[2]
+        lx, ly, lz = lx - k * tn[0], ly - k * tn[1], lz - k * tn[2]
+        nrm = (lx * lx + ly * ly + lz * lz) ** 0.5
+        rx, ry, rz = lx / nrm, ly / nrm, lz / nrm
+        rs[i + 1] = (rx, ry, rz)
+    xi = np.cross(tan, rs)  # xi = t x v, so v x xi = t and det [v, xi, t] = +1
+    return np.stack([rs, xi, tan], axis=2)
+
+
+def section_points(demos: np.ndarray, curve: np.ndarray, tan: np.ndarray, half: int) -> np.ndarray:
+    """Where each demo crosses each cross-section plane, (M, n, 3), searched near its own index.
+
+    Looking only within +-half samples of s keeps a looping demo from contributing a point of
+    another pass through the same plane. Without a crossing in the window, the window sample
+    nearest the plane is projected onto it.
+    """
+    m, n, _ = demos.shape
+    offs = np.arange(-half, half + 1)
+    idx = np.clip(np.arange(n)[:, None] + offs[None, :], 0, n - 1)  # (n, W)
+    pts = demos[:, idx, :]  # (M, n, W, 3)
+    d = np.einsum("mswk,sk->msw", pts - curve[None, :, None, :], tan)
+    if len(offs) > 1:
+        d0, d1 = d[..., :-1], d[..., 1:]
+        cross = (d0 <= 0) & (d1 > 0) | (d0 >= 0) & (d1 < 0)
+        denom = np.where(cross, d0 - d1, 1.0)
+        lam = np.where(cross, d0 / denom, 0.0)
+        score = np.where(cross, np.abs(offs[None, None, :-1] + lam), np.inf)
+        k = np.argmin(score, axis=2)  # (M, n)
+        has = np.isfinite(np.take_along_axis(score, k[..., None], 2)[..., 0])
+        lk = np.take_along_axis(lam, k[..., None], 2)
+        a = np.take_along_axis(pts, k[..., None, None], 2)[:, :, 0]
+        b = np.take_along_axis(pts, (k + 1)[..., None, None], 2)[:, :, 0]
+        hit = a + lk * (b - a)
+    else:
+        has = np.zeros((m, n), bool)
+        hit = pts[:, :, 0]
+    near = np.argmin(np.abs(d), axis=2)
+    fallback = np.take_along_axis(pts, near[..., None, None], 2)[:, :, 0]
+    p = np.where(has[..., None], hit, fallback)
+    # Exactly into the plane: remove what is left along the tangent.
+    p = p - np.einsum("msk,sk->ms", p - curve[None], tan)[..., None] * tan[None]
+    return p
+
+
+def periodic_spline(x: np.ndarray, y: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Batched periodic cubic spline, the same curve as ``CubicSpline(..., bc_type='periodic')``.
+
+    x : (B, K) strictly increasing knots spanning less than 2 pi (the period); y : (B, K).
+    Returns the value and first derivative at angles a (A,), each (B, A). One dense K x K
+    solve per cross-section, batched: scipy's constructor costs ~0.6 ms each, 1 s per GC.
+    """
+    b, k = x.shape
+    if k == 1:
+        return np.repeat(y, len(a), axis=1), np.zeros((b, len(a)))
+    xe = np.concatenate([x, x[:, :1] + 2 * np.pi], axis=1)  # (B, K+1)
+    ye = np.concatenate([y, y[:, :1]], axis=1)
+    h = np.diff(xe, axis=1)  # (B, K), h[i] = x[i+1] - x[i] (cyclic)
+    slope = np.diff(ye, axis=1) / h
+    # Second derivatives m_i: h_{i-1} m_{i-1} + 2 (h_{i-1} + h_i) m_i + h_i m_{i+1}
+    #                         = 6 (slope_i - slope_{i-1}), indices cyclic.
+    i = np.arange(k)
+    hp = np.roll(h, 1, axis=1)
+    a_mat = np.zeros((b, k, k))
+    a_mat[:, i, i] += 2 * (hp + h)
+    np.add.at(a_mat, (slice(None), i, (i - 1) % k), hp)
+    np.add.at(a_mat, (slice(None), i, (i + 1) % k), h)
+    rhs = 6 * (slope - np.roll(slope, 1, axis=1))
+    m = np.linalg.solve(a_mat, rhs[..., None])[..., 0]
+    me = np.concatenate([m, m[:, :1]], axis=1)
+    t = (a[None, :] - x[:, :1]) % (2 * np.pi) + x[:, :1]  # (B, A) into [x0, x0 + 2 pi)
+    seg = np.clip(np.sum(t[:, :, None] >= xe[:, None, 1:], axis=2), 0, k - 1)
+    g = lambda arr: np.take_along_axis(arr, seg, axis=1)  # noqa: E731
+    x0, x1, y0, y1, m0, m1, hh = g(xe[:, :-1]), g(xe[:, 1:]), g(ye[:, :-1]), g(ye[:, 1:]), \
+        g(me[:, :-1]), g(me[:, 1:]), g(h)
+    u, v = x1 - t, t - x0
+    val = (m0 * u ** 3 + m1 * v ** 3) / (6 * hh) + (y0 / hh - m0 * hh / 6) * u \
+        + (y1 / hh - m1 * hh / 6) * v
+    der = (-m0 * u ** 2 + m1 * v ** 2) / (2 * hh) - (y0 / hh - m0 * hh / 6) + (y1 / hh - m1 * hh / 6)
+    return val, der
+
+
+def section_radii(local_xy: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Periodic cubic splines rho(theta) through each cross-section's points.
+
+    local_xy : (n, M, 2) points in the (v, xi) plane. Returns radius and d rho / d theta at
+    ``angles``, each (n, A). Points at one angle keep the outer one; a cross-section collapsed
+    to a point (a GC vertex) has radius 0. Where a spline dips below zero between sparse
+    points the radius is clipped to 0, so the curve stays closed.
+    """
+    n, m, _ = local_xy.shape
+    th = np.arctan2(local_xy[..., 1], local_xy[..., 0])
+    rho = np.hypot(local_xy[..., 0], local_xy[..., 1])
+    order = np.argsort(th, axis=1)
+    th = np.take_along_axis(th, order, 1)
+    rho = np.take_along_axis(rho, order, 1)
+    dup = np.diff(th, axis=1) <= 1e-9
+    r_out = np.zeros((n, len(angles)))
+    d_out = np.zeros((n, len(angles)))
+    clean = ~dup.any(axis=1) & (rho.max(axis=1) >= 1e-12)
+    rows = np.flatnonzero(clean)
+    if len(rows):
+        r_out[rows], d_out[rows] = periodic_spline(th[rows], rho[rows], angles)
+    for s in np.flatnonzero(~clean):  # rare: merge equal angles, or a vertex
+        if rho[s].max() < 1e-12:
+            continue
+        keep = np.concatenate([[True], ~dup[s]])
+        rr = np.maximum.reduceat(rho[s], np.flatnonzero(keep))
+        r_out[s], d_out[s] = (v[0] for v in periodic_spline(th[s][keep][None], rr[None], angles))
+    neg = r_out < 0
+    return np.where(neg, 0.0, r_out), np.where(neg, 0.0, d_out)
+
+
+def area_eq316(radii: np.ndarray, dradii: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Eq 3.16 for the curve x = rho cos theta, y = rho sin theta, (n,) m^2.
+
+    The printed Eq 3.16 omits the 1/2 of Green's theorem: the enclosed area is
+    1/2 integral (x dy/dr - y dx/dr) dr, which is what this returns.
+    """
+    c, s = np.cos(angles), np.sin(angles)
+    x, y = radii * c, radii * s
+    dx = dradii * c - radii * s
+    dy = dradii * s + radii * c
+    dtheta = 2 * np.pi / len(angles)  # periodic trapezoid rule on a uniform grid
+    return 0.5 * np.sum(x * dy - y * dx, axis=-1) * dtheta
+
+
+def insertion_index(areas: np.ndarray) -> int:
+    """Minimum-area cross-section, ignoring the monotone tails at either end.
+
+    Demos that start close together or end on one target make the first or last
+    cross-section tiny; the insertion point is the narrowing the demos pass through on the
+    way, so the search trims each end while the (lightly smoothed) area keeps shrinking
+    towards it. With no interior minimum it falls back to the global one.
+    """
+    n = len(areas)
+    w = max(1, n // 100)
+    sm = np.convolve(np.pad(areas, w, mode="edge"), np.ones(2 * w + 1) / (2 * w + 1), "valid")
+    hi = n - 1
+    while hi > 0 and sm[hi - 1] >= sm[hi]:
+        hi -= 1
+    lo = 0
+    while lo < n - 1 and sm[lo + 1] >= sm[lo]:
+        lo += 1
+    if lo >= hi:
+        return int(np.argmin(areas))
+    return int(lo + np.argmin(areas[lo:hi + 1]))
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def build_gc(aligned: np.ndarray, params: GCParams | None = None, **kw) -> GC:
+    """Encode aligned demos (M, n, 7) as a generalized cylinder (Algorithm 1 + Algorithm 2)."""
+    p = params or GCParams(**kw)
+    demos = np.array(aligned, dtype=float)
+    if demos.ndim != 3 or demos.shape[2] != 7:
+        raise ValueError(f"aligned demos must be (M, n, 7), got shape {demos.shape}")
+    m, n, _ = demos.shape
+    if m < 2:
+        raise ValueError(f"need at least two demonstrations, got {m}")
+    if n < 2:
+        raise ValueError(f"need at least two samples per demonstration, got {n}")
+    if not np.isfinite(demos).all():
+        raise ValueError("aligned demonstrations contain NaN or infinite values")
+    demos[..., 3:] = Q.normalize(demos[..., 3:])
+
+    curve = demos[..., :3].mean(axis=0)  # Eq 3.12
+    tan = tangents(curve, p.tangent_window)
+    frames = rotation_minimizing_frames(curve, tan)
+    sp = section_points(demos[..., :3], curve, tan, p.section_window)
+    loc = np.einsum("sji,msj->msi", frames[:, :, :2], sp - curve[None])  # (M, n, 2)
+    angles = np.arange(p.n_angles) * (2 * np.pi / p.n_angles)
+    radii, dradii = section_radii(loc.transpose(1, 0, 2), angles)
+    areas = area_eq316(radii, dradii, angles)
+    ins = insertion_index(areas)
+
+    q_mean = Q.windowed_eigen_mean(demos[..., 3:], p.orientation_window)  # Eq 3.17-3.19
+    normal = quat_to_matrix(q_mean[-1]) @ np.asarray(p.plane_axis, float)
+    normal /= np.linalg.norm(normal)
+    half_diag = 0.5 * float(np.linalg.norm(p.object_size))
+    # §3.5.3: a critical orientation wherever the object is within half its bounding-box
+    # diagonal of the installation plane, plus the insertion point itself.
+    near = np.abs((curve - curve[-1]) @ normal) <= half_diag
+    near[ins] = True
+    crit = np.flatnonzero(near)
+    return GC(directrix=curve, frames=frames, angles=angles, radii=radii, section_points=sp,
+              areas=areas, insertion_index=ins, critical_indices=crit,
+              critical_orientations=q_mean[crit], mean_orientations=q_mean,
+              plane_point=curve[-1].copy(), plane_normal=normal, demos=demos, params=p)

@@ -1,0 +1,1 @@
+"""Pipelines: TOML files that chain stages (ARCHITECTURE.md §3)."""

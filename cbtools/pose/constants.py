@@ -1,0 +1,85 @@
+"""Names shared by the pose stages, views and tests: keypoints, topics, frames, codes.
+
+Keypoints (Appendix A order: cabin, boom, stick, bucket — ``Y2d = (Xc, Yc, Xbo, Ybo, Xs, Ys,
+Xbu, Ybu)``):
+
+* ``cabin``        the boom foot pin, where the boom meets the cabin (KUKA rig: the A2 axis),
+* ``boom_stick``   the pin between boom and stick (KUKA rig: the A3 axis),
+* ``stick_bucket`` the pin between stick and bucket (KUKA rig: the A5 wrist axis),
+* ``bucket_tip``   the middle of the bucket's cutting edge.
+
+Each keypoint is also a TF frame of the same name whose origin is the keypoint.
+"""
+
+from __future__ import annotations
+
+KEYPOINTS: tuple[str, ...] = ("cabin", "boom_stick", "stick_bucket", "bucket_tip")
+"""Keypoint names, in annotation order."""
+
+SKELETON: tuple[tuple[str, str], ...] = (
+    ("cabin", "boom_stick"),        # boom
+    ("boom_stick", "stick_bucket"),  # stick
+    ("stick_bucket", "bucket_tip"),  # bucket
+)
+"""Keypoint pairs drawn as bones."""
+
+# Visibility codes (MPII-like, Appendix A ``joint_self`` V).
+VIS_OUTSIDE = 0
+"""Keypoint projects outside the image (or behind the camera)."""
+VIS_OCCLUDED = 1
+"""Keypoint inside the image but hidden by something else."""
+VIS_VISIBLE = 2
+"""Keypoint seen in the image."""
+
+SCALE_REFERENCE_PX = 200.0
+"""``scale`` is the machine's bounding-box height divided by this (MPII convention)."""
+
+IMU_LINKS: tuple[str, ...] = ("cabin", "boom", "stick", "bucket")
+"""The bodies carrying an IMU (one ``sensor_msgs/Imu`` topic each)."""
+
+# Frames.
+WORLD_FRAME = "world"
+CAMERA_FRAME = "camera_link"
+"""Camera body frame (REP 103: x forward, y left, z up)."""
+CAMERA_OPTICAL_FRAME = "camera_optical"
+"""Camera optical frame (REP 103 optical: z forward, x right, y down); CameraInfo frame_id."""
+
+# Topics.
+TOPIC_IMAGE = "/camera/image_raw"
+"""sensor_msgs/msg/Image rgb8 (``--image-format raw``)."""
+TOPIC_IMAGE_COMPRESSED = "/camera/image_raw/compressed"
+"""sensor_msgs/msg/CompressedImage png|jpeg (``--image-format png|jpeg``)."""
+TOPIC_CAMERA_INFO = "/camera/camera_info"
+TOPIC_DEPTH = "/camera/depth/image_raw"
+"""sensor_msgs/msg/Image 16UC1, depth along the optical z axis in mm, 0 = nothing there."""
+TOPIC_SEGMENTATION = "/camera/segmentation/image_raw"
+"""sensor_msgs/msg/Image mono8, one label id per pixel (see TOPIC_LABELS)."""
+TOPIC_LABELS = "/camera/segmentation/labels"
+"""cbtools_msgs/msg/SegmentationLabels, written once before the first image."""
+TOPIC_TF = "/tf"
+TOPIC_JOINTS = "/machine/joint_states"
+"""sensor_msgs/msg/JointState, ground truth from the simulated encoders."""
+TOPIC_CAPTURE = "/capture"
+"""cbtools_msgs/msg/Capture, one per trigger: run (camera pose), trigger index, task, camPose."""
+TOPIC_IMU_PREFIX = "/imu/"
+TOPIC_KEYPOINTS_2D = "/pose/keypoints2d"
+TOPIC_KEYPOINTS_3D = "/pose/keypoints3d"
+TOPIC_OCCLUSION = "/occlusion"
+"""cbtools_msgs/msg/OcclusionEvent, one per protocol point."""
+
+MEDIA_JSON = "application/json"
+ATTACH_MPII = "annotations_mpii.json"
+ATTACH_H36M = "annotations_h36m.json"
+
+# Segmentation label ids (mono8). Machine links take 1..99 in the order the rig lists them.
+LABEL_BACKGROUND = 0
+LABEL_GROUND = 100
+LABEL_MOUND = 101
+LABEL_TRUCK = 102
+LABEL_DISTRACTOR = 103
+LABEL_CAMERA_ARM = 104
+
+
+def imu_topic(link: str) -> str:
+    """Topic of the IMU on ``link`` (one of IMU_LINKS)."""
+    return f"{TOPIC_IMU_PREFIX}{link}"

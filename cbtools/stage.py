@@ -1,0 +1,194 @@
+"""Stages: registration, the context a stage runs in, and `run_stage`, the one way to run one.
+
+A stage is a function `(ctx: StageContext, cfg: Config) -> dict` registered with `@stage`.
+Its config is a dataclass whose field names are the CLI flags and the pipeline keys; the
+returned dict holds the headline figures the pipeline summary prints. The CLI and the
+pipeline runner both call `run_stage`, which checks the inputs and the output path before any
+work starts, so a bad path never costs a long computation or leaves a partial file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib
+import os
+import pkgutil
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+from cbtools.errors import BadInput
+from cbtools.log.reader import check_mcap_file
+from cbtools.log.writer import LogWriter, Provenance, rfc3339_now
+
+
+@dataclass(frozen=True)
+class StageSpec:
+    name: str
+    config: type
+    fn: Callable[..., dict]
+    version: str = "1"
+    inputs: str = "mcap"
+    """'mcap' (inputs are logs, validated), 'any' (files of other kinds), or 'none'."""
+
+
+_STAGES: dict[str, StageSpec] = {}
+
+
+def stage(name: str, *, config: type, version: str = "1", inputs: str = "mcap"):
+    """Register `fn(ctx, cfg) -> dict` as the stage `name`."""
+    if not dataclasses.is_dataclass(config):
+        raise TypeError(f"stage {name}: config must be a dataclass")
+
+    def deco(fn):
+        _STAGES[name] = StageSpec(name, config, fn, version, inputs)
+        return fn
+
+    return deco
+
+
+def discover() -> None:
+    """Import every `cbtools.<domain>.stages` module so their stages register."""
+    import cbtools
+
+    for mod in pkgutil.iter_modules(cbtools.__path__):
+        if mod.ispkg:
+            try:
+                importlib.import_module(f"cbtools.{mod.name}.stages")
+            except ModuleNotFoundError as exc:
+                if exc.name != f"cbtools.{mod.name}.stages":
+                    raise
+
+
+def get_stage(name: str) -> StageSpec:
+    if name not in _STAGES:
+        discover()
+    if name not in _STAGES:
+        raise BadInput(f"unknown stage '{name}'; known stages: {', '.join(sorted(_STAGES))}")
+    return _STAGES[name]
+
+
+def all_stages() -> dict[str, StageSpec]:
+    discover()
+    return dict(_STAGES)
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def make_config(spec: StageSpec, params: dict[str, Any]):
+    """params (CLI flags or pipeline keys) -> the stage's config; BadInput names a bad key."""
+    names = {f.name for f in dataclasses.fields(spec.config)}
+    unknown = sorted(set(params) - names)
+    if unknown:
+        raise BadInput(f"stage {spec.name}: unknown parameter(s) {', '.join(unknown)}; "
+                       f"it takes: {', '.join(sorted(names)) or 'none'}")
+    try:
+        return spec.config(**params)
+    except (ValueError, TypeError) as exc:
+        if isinstance(exc, BadInput):
+            raise
+        raise BadInput(f"stage {spec.name}: {exc}") from None
+
+
+def config_dict(cfg) -> dict:
+    return {k: (str(v) if isinstance(v, Path) else v) for k, v in dataclasses.asdict(cfg).items()}
+
+
+@dataclass
+class StageContext:
+    """What a running stage sees: its inputs, its output, seed, and helpers."""
+
+    spec: StageSpec
+    inputs: list[Path]
+    output: Path
+    config: Any
+    seed: int | None = None
+    quiet: bool = True
+    force: bool = False
+    input_hashes: list[str] = field(default_factory=list)
+    start_time: str = ""
+
+    def provenance(self) -> Provenance:
+        return Provenance(stage=self.spec.name, params=config_dict(self.config),
+                          inputs=[{"path": str(p), "sha256": h}
+                                  for p, h in zip(self.inputs, self.input_hashes)],
+                          seed=self.seed, version=version_string(self.spec),
+                          start_time=self.start_time)
+
+    def writer(self, **kwargs) -> LogWriter:
+        """The stage's output log, with provenance; written atomically."""
+        return LogWriter(self.output, provenance=self.provenance(), force=self.force, **kwargs)
+
+    def progress(self, iterable: Iterable, total: int | None = None,
+                 description: str = "") -> Iterable:
+        """A rich progress bar on stderr (silent with --quiet or when not a terminal)."""
+        if self.quiet:
+            yield from iterable
+            return
+        from rich.console import Console
+        from rich.progress import track
+
+        yield from track(iterable, total=total, description=description or self.spec.name,
+                         console=Console(stderr=True), transient=True)
+
+
+def version_string(spec: StageSpec) -> str:
+    from cbtools import __version__
+
+    return f"{__version__}+{spec.name}.{spec.version}"
+
+
+def check_output(output: Path, inputs: Sequence[Path], force: bool) -> None:
+    """The output may not be an input, exist (without force), or sit in an unwritable dir."""
+    out = output.resolve()
+    for p in inputs:
+        if p.exists() and p.resolve() == out:
+            raise BadInput(f"{output}: output path is also an input; choose another -o")
+    if output.is_dir():
+        raise BadInput(f"{output}: is a directory, expected an output file path")
+    if output.exists() and not force:
+        raise BadInput(f"{output}: output exists; pass --force to overwrite it")
+    parent = output.parent if str(output.parent) else Path(".")
+    if not parent.is_dir():
+        raise BadInput(f"{output}: output directory {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise BadInput(f"{output}: output directory {parent} is not writable")
+
+
+def run_stage(name: str, inputs: Sequence[str | Path], output: str | Path,
+              params: dict[str, Any] | None = None, *, force: bool = False,
+              seed: int | None = None, quiet: bool = True) -> dict:
+    """Validate, then run the stage; returns its headline figures."""
+    spec = get_stage(name)
+    cfg = make_config(spec, dict(params or {}))
+    paths = [Path(p) for p in inputs]
+    output = Path(output)
+    for p in paths:
+        if spec.inputs == "mcap":
+            check_mcap_file(p)
+        elif not p.exists():
+            raise BadInput(f"{p}: no such file or directory")
+    check_output(output, paths, force)
+    hashes = [sha256_file(p) if p.is_file() else "" for p in paths]
+    ctx = StageContext(spec, paths, output, cfg, seed=seed, quiet=quiet, force=force,
+                       input_hashes=hashes, start_time=rfc3339_now())
+    try:
+        result = spec.fn(ctx, cfg) or {}
+    except BaseException:
+        Path(str(output) + ".partial").unlink(missing_ok=True)
+        raise
+    if not output.exists():
+        raise RuntimeError(f"stage {name} returned without writing {output}")
+    return result
+
+
+def _quiet_default() -> bool:
+    return not sys.stderr.isatty()

@@ -1,0 +1,1 @@
+"""Rerun views of cbtools logs (ARCHITECTURE.md §4)."""

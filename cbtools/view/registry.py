@@ -1,0 +1,39 @@
+"""Where each domain registers the renderers for its own message types.
+
+>>> from cbtools.view.registry import renderer
+>>> @renderer("cbtools_msgs/msg/GeneralizedCylinder")
+... def draw(rr, entity, msg, log_time_ns): ...
+
+Standard types (images, TF, poses, joint states) are drawn by Rerun's own MCAP loader;
+a renderer is only for `cbtools_msgs` types, or to add a blueprint-friendly extra.
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+from typing import Callable
+
+Renderer = Callable[..., None]
+_RENDERERS: dict[str, list[Renderer]] = {}
+
+
+def renderer(schema: str):
+    """Register `fn(rr, entity: str, msg, log_time_ns: int)` for messages of `schema`."""
+    from cbtools.log.schema import full_name
+
+    def deco(fn: Renderer) -> Renderer:
+        _RENDERERS.setdefault(full_name(schema), []).append(fn)
+        return fn
+
+    return deco
+
+
+def load_renderers() -> dict[str, list[Renderer]]:
+    """Import every module of cbtools.view so the domains' renderers register."""
+    import cbtools.view as pkg
+
+    for mod in pkgutil.iter_modules(pkg.__path__):
+        if mod.name not in ("registry", "render"):
+            importlib.import_module(f"cbtools.view.{mod.name}")
+    return _RENDERERS

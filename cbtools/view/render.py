@@ -1,0 +1,62 @@
+"""`cbtools view`: one helper owns where the recording goes (viewer or .rrd file)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+from cbtools.log import LogReader
+from cbtools.view.registry import load_renderers
+
+
+def view_logs(paths: Sequence[Path], save: Path | None = None, *,
+              application_id: str = "cbtools") -> Path | None:
+    """Standard channels through Rerun's MCAP loader, cbtools types through the renderers.
+
+    Returns the .rrd path when saving; otherwise spawns (or connects to) a viewer.
+    """
+    import rerun as rr
+
+    renderers = load_renderers()
+    readers = [LogReader(p) for p in paths]  # validate every input before any output
+    try:
+        rec = rr.RecordingStream(application_id)
+        if save is not None:
+            tmp = save.with_name(save.name + ".partial")
+            rec.save(tmp)
+        else:
+            rec.spawn()
+        for reader in readers:
+            rec.log_file_from_path(reader.path)
+            custom = [c for c in reader.channels() if c.schema in renderers]
+            if not custom:
+                continue
+            for m in reader.messages([c.topic for c in custom]):
+                rec.set_time("log_time", timestamp=m.log_time_ns * 1e-9)
+                for fn in renderers[m.schema]:
+                    fn(rr_proxy(rr, rec), m.topic.rstrip("/") or "/", m.msg, m.log_time_ns)
+        rec.flush(blocking=True) if hasattr(rec, "flush") else None
+        if save is not None:
+            rec.disconnect()
+            tmp.replace(save)
+            return save
+        return None
+    finally:
+        for r in readers:
+            r.close()
+
+
+class rr_proxy:
+    """The rerun module with `log` bound to one recording, handed to renderers."""
+
+    def __init__(self, module, rec):
+        self._module, self._rec = module, rec
+
+    def log(self, *args, **kwargs):
+        return self._rec.log(*args, **kwargs)
+
+    def set_time(self, *args, **kwargs):
+        return self._rec.set_time(*args, **kwargs)
+
+    def __getattr__(self, name):
+        return getattr(self._module, name)
