@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
+from cbtools.errors import BadInput
 from cbtools.sim import ceiling as C
 
 SIDES = ((1, 45.0), (-1, -45.0))
@@ -77,8 +78,8 @@ class Demo:
 
 
 def nominal_start(cell: C.CellSpec) -> np.ndarray:
-    """Where the expert starts below the target cell: tile level, ~0.9 m under the grid, (3,)."""
-    return C.cell_center(*cell.target) + np.array([-0.25, 0.0, -0.90])
+    """Where the expert starts below the target cell: tile level, 0.55 m under the grid, (3,)."""
+    return C.cell_center(*cell.target) + np.array([-0.20, 0.0, -0.55])
 
 
 def keyframes(cell: C.CellSpec, start: np.ndarray, side: int, tilt_deg: float, yaw_deg: float,
@@ -173,17 +174,16 @@ def sample_motion(key: np.ndarray, names: list[str], rng: np.random.Generator,
 def collides(cell: C.CellSpec, poses: np.ndarray, margin: float = 0.003) -> bool:
     """Does the tile touch any grid bar, obstacle or the deck along `poses` (N, 7)?
 
-    The last 1 % of the motion (setting the tile down on its own flanges) is exempt."""
-    keep = poses[: max(1, int(len(poses) * 0.99))]
-    return bool(C.tile_overlaps(keep[::3], cell.boxes(), margin=margin).any())
+    Setting the tile down on its own flanges (`ceiling.in_landing_zone`) is exempt."""
+    keep = poses[~C.in_landing_zone(cell, poses)]
+    return bool(C.tile_overlaps(keep[::2], cell.boxes(), margin=margin).any())
 
 
 def choose_side(cell: C.CellSpec, start: np.ndarray) -> int:
     """The first insertion option (SIDES order) whose nominal motion clears the scene."""
     for side in range(len(SIDES)):
         key, names = keyframes(cell, start, side, 55.0, SIDES[side][1])
-        dense = _dense_path(key)
-        if not C.tile_overlaps(dense[:-20], cell.boxes(), margin=0.02).any():
+        if not collides(cell, _dense_path(key), margin=0.02):
             return side
     return 0
 
@@ -214,7 +214,8 @@ def expert_demo(cell: C.CellSpec, start: np.ndarray | None, rng: np.random.Gener
         if not collides(cell, poses):
             t_ns = t0_ns + np.round(t * 1e9).astype(np.int64)
             return Demo(name, t_ns, poses, tuple(cell.target), side)
-    raise RuntimeError(f"the expert found no collision-free demonstration into cell {cell.target}")
+    raise BadInput(f"cell {cell.target}: the scripted expert found no collision-free way in "
+                   f"after {max_tries} tries (obstacles: {', '.join(b.name for b in cell.obstacles) or 'none'})")
 
 
 def collect_demos(targets=C.DEMO_TARGETS, per_target: int = 4, seed: int = 0,

@@ -10,14 +10,14 @@ GC.radius_at(theta) -> (n,)     boundary radius of every cross-section at angle 
 GC.locate(p) -> Location        which cross-section holds p, its eta and theta
 GC.translated(offset) -> GC     the same cylinder moved by offset (Algorithm 3, translate)
 rotation_minimizing_frames(curve, tangents) -> (n, 3, 3)
-area_eq316(radii, dradii, angles) -> (n,)  Eq 3.16 (with Green's 1/2)
+section_curves(local_xy, angles) -> (radii, areas)   closed splines, Eq 3.16
 
 Conventions: ``frames[s]`` is world_R_section with columns [v, xi, t] (normal, binormal,
 tangent), a proper rotation (det +1; [N, N x T, T] would be left-handed). Frames are
 rotation-minimizing (double reflection, Wang et al. 2008), so they never flip on straight
-segments the way Frenet frames do. A cross-section's boundary is a periodic cubic spline
-rho(theta) through the demos' points in polar coordinates of its normal plane, so the curve
-(rho cos theta, rho sin theta) is closed and passes through every demo.
+segments the way Frenet frames do. A cross-section's boundary is a closed periodic cubic
+spline through the demos' points, ordered by angle in its normal plane; it is stored as its
+radius from Gamma along ``angles`` (the sampled boundary of the message).
 """
 
 from __future__ import annotations
@@ -43,6 +43,8 @@ class GCParams:
     """Object axis that is the installation plane's normal once installed (object frame)."""
     tangent_window: int = 2
     """Half window (samples) of the central difference giving the directrix tangent."""
+    curve_samples: int = 64
+    """Samples of each closed cross-section spline (for its area and its radii)."""
 
     def __post_init__(self):
         if self.n_angles < 8:
@@ -285,60 +287,81 @@ def periodic_spline(x: np.ndarray, y: np.ndarray, a: np.ndarray) -> tuple[np.nda
     return val, der
 
 
-def section_radii(local_xy: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Periodic cubic splines rho(theta) through each cross-section's points.
+def section_curves(local_xy: np.ndarray, angles: np.ndarray, samples: int = 64
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Closed periodic cubic splines through each cross-section's points; their radii and areas.
 
-    local_xy : (n, M, 2) points in the (v, xi) plane. Returns radius and d rho / d theta at
-    ``angles``, each (n, A). Points at one angle keep the outer one; a cross-section collapsed
-    to a point (a GC vertex) has radius 0. Where a spline dips below zero between sparse
-    points the radius is clipped to 0, so the curve stays closed.
+    local_xy : (n, M, 2) demo points in the (v, xi) plane of each cross-section, Gamma at 0.
+    The points are ordered by angle about Gamma and joined by x(u), y(u), periodic cubic
+    splines in the cumulative chord length u (the same spline as scipy's
+    ``CubicSpline(bc_type='periodic')``). A spline in u stays near the polygon of the points;
+    a polar spline rho(theta) can swing to metres when two demos sit at nearly one angle.
+    Returns radii (n, A), the distance from Gamma to the curve along each of ``angles``
+    (outermost crossing; 0 where the ray misses, e.g. at a GC vertex), and areas (n,) by Eq 3.16.
     """
     n, m, _ = local_xy.shape
     th = np.arctan2(local_xy[..., 1], local_xy[..., 0])
-    rho = np.hypot(local_xy[..., 0], local_xy[..., 1])
     order = np.argsort(th, axis=1)
-    th = np.take_along_axis(th, order, 1)
-    rho = np.take_along_axis(rho, order, 1)
-    dup = np.diff(th, axis=1) <= 1e-9
-    r_out = np.zeros((n, len(angles)))
-    d_out = np.zeros((n, len(angles)))
-    clean = ~dup.any(axis=1) & (rho.max(axis=1) >= 1e-12)
-    rows = np.flatnonzero(clean)
-    if len(rows):
-        r_out[rows], d_out[rows] = periodic_spline(th[rows], rho[rows], angles)
-    for s in np.flatnonzero(~clean):  # rare: merge equal angles, or a vertex
-        if rho[s].max() < 1e-12:
-            continue
-        keep = np.concatenate([[True], ~dup[s]])
-        rr = np.maximum.reduceat(rho[s], np.flatnonzero(keep))
-        r_out[s], d_out[s] = (v[0] for v in periodic_spline(th[s][keep][None], rr[None], angles))
-    neg = r_out < 0
-    return np.where(neg, 0.0, r_out), np.where(neg, 0.0, d_out)
+    pts = np.take_along_axis(local_xy, order[..., None], 1)  # (n, M, 2) by angle
+    chord = np.linalg.norm(np.roll(pts, -1, axis=1) - pts, axis=2)  # (n, M), to the next point
+    scale = chord.max(axis=1, keepdims=True)
+    vertex = scale[:, 0] < 1e-12
+    chord = np.maximum(chord, 1e-6 * scale + 1e-15)  # coincident demos still get distinct knots
+    perim = chord.sum(axis=1, keepdims=True)
+    knots = np.concatenate([np.zeros((n, 1)), np.cumsum(chord, axis=1)[:, :-1]], 1)
+    knots = knots * (2 * np.pi / perim)  # period 2 pi for periodic_spline
+    u = np.arange(samples) * (2 * np.pi / samples)
+    x, dx = periodic_spline(knots, pts[..., 0], u)
+    y, dy = periodic_spline(knots, pts[..., 1], u)
+    # Eq 3.16 by the periodic trapezoid rule in u; the printed equation omits Green's 1/2.
+    areas = np.abs(0.5 * np.sum(x * dy - y * dx, axis=1) * (2 * np.pi / samples))
+    radii = ray_radii(np.stack([x, y], -1), angles)
+    areas[vertex] = 0.0
+    radii[vertex] = 0.0
+    return radii, areas
 
 
-def area_eq316(radii: np.ndarray, dradii: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """Eq 3.16 for the curve x = rho cos theta, y = rho sin theta, (n,) m^2.
+def ray_radii(curve: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Distance from the origin along each angle to a closed polyline, (n, A); 0 if missed.
 
-    The printed Eq 3.16 omits the 1/2 of Green's theorem: the enclosed area is
-    1/2 integral (x dy/dr - y dx/dr) dr, which is what this returns.
+    curve : (n, S, 2). Where a ray crosses the curve more than once the outermost crossing
+    counts, so the cross-section is the region the ray sweeps from Gamma to the boundary.
     """
-    c, s = np.cos(angles), np.sin(angles)
-    x, y = radii * c, radii * s
-    dx = dradii * c - radii * s
-    dy = dradii * s + radii * c
-    dtheta = 2 * np.pi / len(angles)  # periodic trapezoid rule on a uniform grid
-    return 0.5 * np.sum(x * dy - y * dx, axis=-1) * dtheta
+    p = curve[:, None, :, :]  # (n, 1, S, 2)
+    e = np.roll(curve, -1, axis=1)[:, None] - p  # segment vectors
+    d = np.stack([np.cos(angles), np.sin(angles)], -1)[None, :, None, :]  # (1, A, 1, 2)
+    cross = lambda a, b: a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]  # noqa: E731
+    den = cross(d, e)  # ray d meets p + s e at t d:  t = cross(p, e) / den, s = cross(p, d) / den
+    ok_den = np.abs(den) > 1e-18
+    den = np.where(ok_den, den, 1.0)
+    t = cross(p, e) / den
+    s = cross(p, d) / den
+    hit = ok_den & (s >= 0) & (s <= 1) & (t > 0)
+    return np.where(hit, t, 0.0).max(axis=2)
 
 
-def insertion_index(areas: np.ndarray) -> int:
-    """Minimum-area cross-section, ignoring the monotone tails at either end.
+def insertion_index(areas: np.ndarray, plane_dist: np.ndarray | None = None,
+                    band: float = 0.0) -> int:
+    """The insertion point: the minimum-area cross-section on the way through the plane.
 
-    Demos that start close together or end on one target make the first or last
-    cross-section tiny; the insertion point is the narrowing the demos pass through on the
-    way, so the search trims each end while the (lightly smoothed) area keeps shrinking
-    towards it. With no interior minimum it falls back to the global one.
+    Demos that end on one target make the last cross-sections the narrowest of all, but the
+    insertion point of §3.5.2 is the narrowing they all pass through on the way. With the
+    signed distance of the directrix to the installation plane (start side negative): when
+    the directrix goes more than 5% of ``band`` beyond the plane, the search runs from where
+    it enters the band (|distance| <= band) to its farthest point beyond the plane. Otherwise
+    it trims each end while the (lightly smoothed) area keeps shrinking towards it, and with
+    no interior minimum falls back to the global one.
     """
     n = len(areas)
+    if plane_dist is not None and band > 0:
+        d = plane_dist if plane_dist[0] <= 0 else -plane_dist
+        beyond = np.flatnonzero(d > 0.05 * band)
+        if len(beyond):
+            first = int(beyond[0])
+            peak = first + int(np.argmax(d[first:]))
+            outside = np.flatnonzero(d[:first] < -band)
+            lo = int(outside[-1]) + 1 if len(outside) else 0
+            return lo + int(np.argmin(areas[lo:peak + 1]))
     w = max(1, n // 100)
     sm = np.convolve(np.pad(areas, w, mode="edge"), np.ones(2 * w + 1) / (2 * w + 1), "valid")
     hi = n - 1
@@ -380,17 +403,16 @@ def build_gc(aligned: np.ndarray, params: GCParams | None = None, **kw) -> GC:
     sp = section_points(demos[..., :3], curve, tan, p.section_window)
     loc = np.einsum("sji,msj->msi", frames[:, :, :2], sp - curve[None])  # (M, n, 2)
     angles = np.arange(p.n_angles) * (2 * np.pi / p.n_angles)
-    radii, dradii = section_radii(loc.transpose(1, 0, 2), angles)
-    areas = area_eq316(radii, dradii, angles)
-    ins = insertion_index(areas)
-
+    radii, areas = section_curves(loc.transpose(1, 0, 2), angles, p.curve_samples)
     q_mean = Q.windowed_eigen_mean(demos[..., 3:], p.orientation_window)  # Eq 3.17-3.19
     normal = quat_to_matrix(q_mean[-1]) @ np.asarray(p.plane_axis, float)
     normal /= np.linalg.norm(normal)
     half_diag = 0.5 * float(np.linalg.norm(p.object_size))
+    plane_dist = (curve - curve[-1]) @ normal
+    ins = insertion_index(areas, plane_dist, half_diag)
     # §3.5.3: a critical orientation wherever the object is within half its bounding-box
     # diagonal of the installation plane, plus the insertion point itself.
-    near = np.abs((curve - curve[-1]) @ normal) <= half_diag
+    near = np.abs(plane_dist) <= half_diag
     near[ins] = True
     crit = np.flatnonzero(near)
     return GC(directrix=curve, frames=frames, angles=angles, radii=radii, section_points=sp,

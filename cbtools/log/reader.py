@@ -163,8 +163,7 @@ class LogReader:
             return
         try:
             for _, channel, message in self._reader.iter_messages(
-                    topics=names, start_time=start_ns,
-                    end_time=None if end_ns is None else end_ns + 1,
+                    topics=names, starting_at=start_ns, ending_at=end_ns,
                     log_time_order=log_time_order):
                 yield channel, message
         except (McapError, ValueError, EOFError) as exc:

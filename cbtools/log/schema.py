@@ -25,7 +25,7 @@ STRING_TYPES = ("string", "wstring")
 SEPARATOR = "=" * 80
 
 _FIELD_RE = re.compile(
-    r"^(?P<type>[A-Za-z_][\w/]*)(?P<arr>\[(?P<bound><=)?(?P<n>\d*)\])?\s+"
+    r"^(?P<type>[A-Za-z_][\w/]*(?:<=\d+)?)(?P<arr>\[(?P<bound><=)?(?P<n>\d*)\])?\s+"
     r"(?P<name>[A-Za-z_]\w*)(?P<rest>.*)$"
 )
 _STRING_BOUND_RE = re.compile(r"^(w?string)<=\d+$")

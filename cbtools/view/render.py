@@ -19,10 +19,10 @@ def view_logs(paths: Sequence[Path], save: Path | None = None, *,
 
     renderers = load_renderers()
     readers = [LogReader(p) for p in paths]  # validate every input before any output
+    tmp = None if save is None else save.with_name(save.name + ".partial")
     try:
         rec = rr.RecordingStream(application_id)
-        if save is not None:
-            tmp = save.with_name(save.name + ".partial")
+        if tmp is not None:
             rec.save(tmp)
         else:
             rec.spawn()
@@ -35,12 +35,16 @@ def view_logs(paths: Sequence[Path], save: Path | None = None, *,
                 rec.set_time("log_time", timestamp=m.log_time_ns * 1e-9)
                 for fn in renderers[m.schema]:
                     fn(rr_proxy(rr, rec), m.topic.rstrip("/") or "/", m.msg, m.log_time_ns)
-        rec.flush(blocking=True) if hasattr(rec, "flush") else None
-        if save is not None:
+        rec.flush()
+        if tmp is not None:
             rec.disconnect()
             tmp.replace(save)
             return save
         return None
+    except BaseException:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+        raise
     finally:
         for r in readers:
             r.close()

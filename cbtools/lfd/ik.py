@@ -1,0 +1,221 @@
+"""Batched inverse kinematics on the project's URDFs (pytorch-kinematics), limits respected.
+
+`IKSolver.solve` turns tool0 poses (N, 7) into joint positions (N, dof) by damped least
+squares on pytorch-kinematics' batched Jacobian, projected onto the joint limits after every
+step. To keep one arm configuration along a trajectory, keyframes are solved in order (each
+from the previous keyframe's answer) and the whole trajectory is then refined in one batch
+from the keyframes interpolated in joint space. Waypoints whose pose error stays above the
+tolerance are *reported* unreachable (`IKResult.reachable`), never silently kept.
+
+Poses are tool0 in the robot's base frame, [x, y, z, qx, qy, qz, qw]; joints in chain order
+(`cbtools.sim.robots.joint_names`), rad.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cbtools.sim import robots
+
+
+@dataclass(frozen=True)
+class IKConfig:
+    """Parameters of the IK solver."""
+
+    robot: str = "kr120"
+    """Robot description (cbtools.sim.robots.ROBOTS)."""
+    pos_tol: float = 5e-4
+    """Largest position error of a reachable waypoint, m."""
+    rot_tol_deg: float = 0.1
+    """Largest orientation error of a reachable waypoint, deg."""
+    iters: int = 25
+    """Damped-least-squares iterations of the batch refinement."""
+    keyframe_every: int = 25
+    """Waypoints between keyframes that are solved in sequence."""
+    damping: float = 0.02
+    """Damping of the least-squares step (lambda), m / rad."""
+
+    def __post_init__(self):
+        robots.urdf_path(self.robot)
+        if self.pos_tol <= 0 or self.rot_tol_deg <= 0:
+            raise ValueError("pos_tol and rot_tol_deg must be > 0")
+        if self.iters < 1 or self.keyframe_every < 1:
+            raise ValueError("iters and keyframe_every must be >= 1")
+
+
+@dataclass
+class IKResult:
+    q: np.ndarray
+    """(N, dof) joint positions, rad (E1: m), inside the joint limits."""
+    reachable: np.ndarray
+    """(N,) bool: the pose error is within tolerance."""
+    pos_err: np.ndarray
+    """(N,) position error, m."""
+    rot_err_deg: np.ndarray
+    """(N,) orientation error, deg."""
+    joint_names: list[str] = field(default_factory=list)
+
+    @property
+    def unreachable_indices(self) -> np.ndarray:
+        return np.flatnonzero(~self.reachable)
+
+
+def _quat_wxyz(m):
+    import pytorch_kinematics.transforms as T
+    return T.matrix_to_quaternion(m)
+
+
+def _rot_error(q_target, q_now):
+    """Rotation vector (.., 3) taking q_now to q_target (both wxyz, unit)."""
+    import torch
+    w1, v1 = q_now[..., :1], q_now[..., 1:]
+    w2, v2 = q_target[..., :1], q_target[..., 1:]
+    # q_err = q_target * conj(q_now)
+    w = w2 * w1 + (v2 * v1).sum(-1, keepdim=True)
+    v = w1 * v2 - w2 * v1 - torch.cross(v2, v1, dim=-1)
+    sign = torch.where(w < 0, -1.0, 1.0).to(w.dtype)
+    w, v = w * sign, v * sign
+    nv = v.norm(dim=-1, keepdim=True)
+    angle = 2 * torch.atan2(nv, w)
+    return torch.where(nv > 1e-12, v / nv.clamp_min(1e-12) * angle, 2 * v)
+
+
+class IKSolver:
+    """Damped-least-squares IK for one robot, batched over waypoints (and trajectories)."""
+
+    def __init__(self, cfg: IKConfig = IKConfig()):
+        import pytorch_kinematics as pk
+        import torch
+
+        self.cfg = cfg
+        self.torch = torch
+        self.chain = pk.build_serial_chain_from_urdf(robots.urdf_path(cfg.robot).read_bytes(),
+                                                     robots.TOOL_LINK).to(dtype=torch.float64)
+        self.joint_names = robots.joint_names(cfg.robot)
+        lo, hi, self.vmax = robots.joint_limits(cfg.robot)
+        self.lo, self.hi = torch.tensor(lo), torch.tensor(hi)
+        self.home = robots.home_position(cfg.robot)
+
+    # -- kinematics -------------------------------------------------------------------------
+    def fk(self, q: np.ndarray) -> np.ndarray:
+        """tool0 poses (N, 7) of joint positions (N, dof)."""
+        torch = self.torch
+        m = self.chain.forward_kinematics(torch.as_tensor(np.atleast_2d(q), dtype=torch.float64)).get_matrix()
+        qw = _quat_wxyz(m[:, :3, :3])
+        return np.c_[m[:, :3, 3].numpy(), qw[:, 1:].numpy(), qw[:, :1].numpy()]
+
+    def _target(self, poses: np.ndarray):
+        torch = self.torch
+        p = torch.as_tensor(poses[..., :3], dtype=torch.float64)
+        q = torch.as_tensor(np.concatenate([poses[..., 6:7], poses[..., 3:6]], -1), dtype=torch.float64)
+        return p, q / q.norm(dim=-1, keepdim=True)
+
+    def _iterate(self, q, p_t, q_t, iters: int):
+        """`iters` projected DLS steps on flat batches q (B, dof) towards (p_t, q_t)."""
+        torch = self.torch
+        lam2 = self.cfg.damping ** 2
+        eye = torch.eye(6, dtype=q.dtype)
+        for _ in range(iters):
+            J, m = self.chain.jacobian(q, ret_eef_pose=True)
+            e = torch.cat([p_t - m[:, :3, 3], _rot_error(q_t, _quat_wxyz(m[:, :3, :3]))], -1)
+            # dq = J^T (J J^T + lambda^2 I)^-1 e
+            jjt = J @ J.transpose(1, 2) + lam2 * eye
+            dq = (J.transpose(1, 2) @ torch.linalg.solve(jjt, e.unsqueeze(-1))).squeeze(-1)
+            q = torch.minimum(torch.maximum(q + dq, self.lo), self.hi)
+        return q
+
+    def _errors(self, q, p_t, q_t):
+        m = self.chain.forward_kinematics(q).get_matrix()
+        pe = (p_t - m[:, :3, 3]).norm(dim=-1)
+        re = _rot_error(q_t, _quat_wxyz(m[:, :3, :3])).norm(dim=-1)
+        return pe.numpy(), np.degrees(re.numpy())
+
+    # -- seeds ------------------------------------------------------------------------------
+    def _seeds(self, pose: np.ndarray, n_random: int = 48, rng=None) -> np.ndarray:
+        """Candidate starting configurations for one pose: structured + random, (S, dof)."""
+        rng = rng or np.random.default_rng(0)
+        lo, hi = self.lo.numpy(), self.hi.numpy()
+        names = self.joint_names
+        base = self.home.copy()
+        if "E1" in names:
+            base[names.index("E1")] = float(np.clip(pose[0] - 1.2, lo[0], hi[0]))
+        a1 = names.index("A1")
+        base[a1] = -np.arctan2(pose[1], pose[0])          # A1 turns about -z
+        seeds = []
+        for a2 in (-100.0, -70.0, -40.0):
+            for a3 in (40.0, 90.0, 130.0):
+                for a5 in (-60.0, 60.0):
+                    s = base.copy()
+                    s[a1 + 1], s[a1 + 2], s[a1 + 4] = np.radians([a2, a3, a5])
+                    seeds.append(s)
+        rand = rng.uniform(lo, hi, size=(n_random, len(lo)))
+        rand[:, a1] = base[a1] + rng.normal(0, 0.3, n_random)
+        rand[:, a1 + 3] = rng.normal(0, 0.5, n_random)
+        rand[:, a1 + 5] = rng.normal(0, 0.5, n_random)
+        return np.clip(np.vstack(seeds + [rand]), lo, hi)
+
+    def _first(self, poses: np.ndarray, q0: np.ndarray | None) -> np.ndarray:
+        """Solve the first waypoint of each trajectory (B, 7) -> (B, dof): multistart, keep the
+        converged answer nearest the preferred (home-like, unflipped wrist) configuration."""
+        torch = self.torch
+        out = []
+        for b, pose in enumerate(poses):
+            seeds = self._seeds(pose) if q0 is None else np.atleast_2d(q0[b])
+            p_t, q_t = self._target(np.broadcast_to(pose, (len(seeds), 7)))
+            q = self._iterate(torch.as_tensor(seeds), p_t, q_t, 40)
+            pe, re = self._errors(q, p_t, q_t)
+            ok = (pe < self.cfg.pos_tol) & (re < self.cfg.rot_tol_deg)
+            qn = q.numpy()
+            prefer = np.abs(qn - self.home)
+            prefer[:, 0] *= 0.2
+            cost = prefer.sum(1) + 1e3 * ~ok + 1e2 * (pe + np.radians(re))
+            out.append(qn[np.argmin(cost)])
+        return np.array(out)
+
+    # -- trajectories -----------------------------------------------------------------------
+    def solve(self, poses: np.ndarray, q0: np.ndarray | None = None) -> IKResult | list[IKResult]:
+        """IK of one trajectory (N, 7), or of B trajectories of equal length (B, N, 7).
+
+        q0 : optional (dof,) / (B, dof) configuration for the first waypoint's solve."""
+        torch = self.torch
+        poses = np.asarray(poses, float)
+        single = poses.ndim == 2
+        P = poses[None] if single else poses
+        B, N, _ = P.shape
+        if q0 is not None:
+            q0 = np.atleast_2d(q0)
+        key = np.unique(np.r_[np.arange(0, N, self.cfg.keyframe_every), N - 1])
+        qk = np.empty((B, len(key), len(self.joint_names)))
+        qk[:, 0] = self._first(P[:, 0], q0)
+        q = torch.as_tensor(qk[:, 0])
+        for k in range(1, len(key)):      # keyframes in order, each from the previous answer
+            p_t, q_t = self._target(P[:, key[k]])
+            q = self._iterate(q, p_t, q_t, 12)
+            qk[:, k] = q.numpy()
+        # all waypoints from the keyframes interpolated in joint space, refined in one batch
+        init = np.stack([np.stack([np.interp(np.arange(N), key, qk[b, :, j])
+                                   for j in range(qk.shape[2])], -1) for b in range(B)])
+        p_t, q_t = self._target(P.reshape(-1, 7))
+        q = self._iterate(torch.as_tensor(init.reshape(B * N, -1)), p_t, q_t, self.cfg.iters)
+        pe, re = self._errors(q, p_t, q_t)
+        qn = q.numpy().reshape(B, N, -1)
+        pe, re = pe.reshape(B, N), re.reshape(B, N)
+        ok = (pe <= self.cfg.pos_tol) & (re <= self.cfg.rot_tol_deg)
+        res = [IKResult(qn[b], ok[b], pe[b], re[b], list(self.joint_names)) for b in range(B)]
+        return res[0] if single else res
+
+
+def retime(q: np.ndarray, vmax: np.ndarray, scale: float = 0.8, min_dt: float = 1e-3) -> np.ndarray:
+    """Sample times (N,) s for joint waypoints (N, dof) such that no joint moves faster than
+    `scale` x its maximum velocity between waypoints (and at least `min_dt` apart)."""
+    dq = np.abs(np.diff(q, axis=0))
+    dt = np.maximum((dq / (scale * vmax)).max(axis=1), min_dt)
+    return np.r_[0.0, np.cumsum(dt)]
+
+
+def max_joint_step(q: np.ndarray) -> float:
+    """Largest change of any joint between consecutive waypoints (a configuration jump shows
+    here), rad."""
+    return float(np.abs(np.diff(q, axis=0)).max()) if len(q) > 1 else 0.0

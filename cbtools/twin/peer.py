@@ -1,0 +1,176 @@
+"""The physical robot module as its own process: what a PLC is to the bridge.
+
+    python -m cbtools.twin.peer --transport mqtt --broker 127.0.0.1:1883 --robot kr120 ...
+
+It receives commands (MQTT subscription, or writes into its ADS variable), refuses
+malformed and out-of-limit frames (counted, logged, never applied), runs the PLC cycle
+(relative mode, PT1 filter, RSI quantization; ``--mode virtual`` skips filter and
+quantization: a second virtual robot for the VtoV measurements), and sends its measured
+joints back with the highest command sequence it holds as ``ack``. It prints ``ready <ip>``
+once listening and stops when its stdin closes, writing what it received to ``--record``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+import time
+
+import numpy as np
+
+from cbtools.twin.codec import Frame, FrameError, LosslessCodec, get_codec
+from cbtools.twin.kinematics import chain
+from cbtools.twin.physical import PhysicalConfig, PhysicalRobotCore, limits_violation
+from cbtools.twin.constants import FRAME_JOINTS
+from cbtools.twin.transport import Address, sleep_until
+
+MAX_FAULT_TEXTS = 50
+
+
+class Peer:
+    def __init__(self, a: argparse.Namespace) -> None:
+        self.a = a
+        self.codec = get_codec(a.codec) if a.transport == "mqtt" else LosslessCodec()
+        ch = chain(a.robot)
+        self.lower, self.upper = ch.lower.copy(), ch.upper.copy()
+        unused = [i for i in range(7) if i not in ch.slots]
+        self.lower[unused], self.upper[unused] = -1e-9, 1e-9
+        origin = np.array([float(v) for v in a.origin.split(",")]) if a.origin else ch.home
+        virtual = a.mode == "virtual"
+        cfg = PhysicalConfig(cycle_s=a.cycle_s, filter_tau_s=0.0 if virtual else a.tau_s, quantize=not virtual)
+        self.core = PhysicalRobotCore(cfg, origin, self.lower, self.upper)
+        self.lock = threading.Lock()
+        self.pending: np.ndarray | None = None
+        self.ack = -1
+        self.state_seq = 0
+        self.rx_seq: list[int] = []
+        self.rx_sent: list[int] = []
+        self.rx_recv: list[int] = []
+        self.malformed = 0
+        self.refused = 0
+        self.faults: list[str] = []
+        self.state_sent = 0
+        self.link = None
+        self.plc = None
+
+    # -- receive (transport thread) ------------------------------------------------------
+    def on_command(self, payload: bytes, received_ns: int) -> None:
+        try:
+            f = self.codec.decode(payload)
+        except FrameError as e:
+            with self.lock:
+                self.malformed += 1
+                self._fault(f"malformed command frame: {e}")
+            return
+        q = np.asarray(f.joints)
+        bad = limits_violation(q, self.lower, self.upper, FRAME_JOINTS)
+        with self.lock:
+            self.rx_seq.append(f.seq)
+            self.rx_sent.append(f.sent_ns)
+            self.rx_recv.append(received_ns)
+            if bad is not None:
+                self.refused += 1
+                self._fault(f"command {f.seq} refused: {bad}")
+                return
+            self.pending = q
+            self.ack = max(self.ack, f.seq)
+            if self.plc is not None:            # ADS: the state variable acknowledges at once
+                self._publish(received_ns)
+
+    def _fault(self, text: str) -> None:
+        if len(self.faults) < MAX_FAULT_TEXTS:
+            self.faults.append(text)
+        print(f"peer: {text}", file=sys.stderr, flush=True)
+
+    # -- send ----------------------------------------------------------------------------
+    def _publish(self, now_ns: int) -> None:
+        frame = Frame(self.state_seq, now_ns, self.ack, tuple(self.core.measured.tolist()))
+        payload = self.codec.encode(frame)
+        self.state_seq += 1
+        self.state_sent += 1
+        if self.plc is not None:
+            self.plc.write_state(payload)
+        else:
+            self.link.send(payload)
+
+    # -- PLC cycle -----------------------------------------------------------------------
+    def run(self) -> None:
+        a = self.a
+        if a.transport == "mqtt":
+            from cbtools.twin.mqtt import MqttLink
+
+            host, port = a.broker.rsplit(":", 1)
+            self.link = MqttLink(Address(host, int(port)), role="physical", send_topic=a.state_topic,
+                                 recv_topic=a.command_topic, on_payload=self.on_command, qos=a.qos)
+            where = a.broker
+        else:
+            from cbtools.twin.ads import StandInPlc
+
+            self.plc = StandInPlc(self.on_command, ip=a.ads_ip or None)
+            where = self.plc.ip
+        with self.lock:
+            self.core.cycle()
+            self._publish(time.monotonic_ns())
+        stop = threading.Event()
+        threading.Thread(target=lambda: (sys.stdin.read(), stop.set()), daemon=True).start()
+        print(f"ready {where}", flush=True)
+        period_ns = int(a.cycle_s * 1e9)
+        every = max(1, round(1.0 / (a.state_rate * a.cycle_s)))
+        k = 0
+        deadline = time.monotonic_ns()
+        while not stop.is_set():
+            deadline += period_ns
+            sleep_until(deadline)
+            now = time.monotonic_ns()
+            if now - deadline > 50 * period_ns:     # fell far behind (paused): do not burst
+                deadline = now
+            with self.lock:
+                if self.pending is not None:
+                    self.core.command(self.pending)
+                    self.pending = None
+                self.core.cycle()
+                k += 1
+                if k % every == 0:
+                    self._publish(now)
+        self.close()
+
+    def close(self) -> None:
+        if self.link is not None:
+            self.link.close()
+        if self.plc is not None:
+            self.plc.close()
+        if self.a.record:
+            np.savez(self.a.record, seq=np.array(self.rx_seq, np.int64), sent_ns=np.array(self.rx_sent, np.int64),
+                     recv_ns=np.array(self.rx_recv, np.int64),
+                     meta=json.dumps({"malformed": self.malformed, "refused": self.refused,
+                                      "state_sent": self.state_sent, "faults": self.faults,
+                                      "reconnects": getattr(self.link, "reconnects", 0)}))
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--transport", choices=("mqtt", "ads"), required=True)
+    p.add_argument("--broker", default="", help="host:port of the MQTT broker")
+    p.add_argument("--command-topic", default="cbtools/kr120/command")
+    p.add_argument("--state-topic", default="cbtools/kr120/state")
+    p.add_argument("--qos", type=int, default=0)
+    p.add_argument("--codec", default="fixed")
+    p.add_argument("--ads-ip", default="", help="loopback address for the stand-in PLC (default: first free)")
+    p.add_argument("--robot", default="kr120")
+    p.add_argument("--mode", choices=("physical", "virtual"), default="physical")
+    p.add_argument("--origin", default="", help="comma-separated A1..A6,E1 at activation (rad, m)")
+    p.add_argument("--cycle-s", type=float, default=0.001)
+    p.add_argument("--tau-s", type=float, default=0.02)
+    p.add_argument("--state-rate", type=float, default=250.0)
+    p.add_argument("--record", default="")
+    return p.parse_args(argv)
+
+
+def main(argv=None) -> None:
+    sys.setswitchinterval(2e-4)   # the transport thread must not wait 5 ms for the PLC cycle's GIL
+    Peer(parse_args(argv)).run()
+
+
+if __name__ == "__main__":
+    main()

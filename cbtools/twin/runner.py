@@ -1,0 +1,243 @@
+"""The virtual robot module + bridge of ``twin run``: plays a plan through Algorithm 5,
+sends each command over the chosen transport to the physical module (a separate process,
+or a real PLC / robot), receives its measured joints, and keeps everything on one clock."""
+from __future__ import annotations
+
+import os
+import select
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cbtools.twin import constants as C
+from cbtools.twin.codec import Frame, FrameError, LosslessCodec, get_codec
+from cbtools.twin.config import TwinRunConfig
+from cbtools.twin.kinematics import chain
+from cbtools.twin.pca import PcaConfig, Playback
+from cbtools.twin.physical import limits_violation
+from cbtools.twin.transport import TransportError, sleep_until
+
+
+@dataclass
+class TwinRecording:
+    """Everything a run produced, as arrays; times are monotonic ns."""
+
+    names: tuple[str, ...]
+    virtual_t: np.ndarray
+    virtual_q: np.ndarray
+    command_t: np.ndarray
+    command_seq: np.ndarray
+    command_q: np.ndarray
+    command_sent: np.ndarray
+    """bool: the transport accepted it (False: broker down, counted lost)."""
+    physical_t: np.ndarray
+    physical_q: np.ndarray
+    state_seq: np.ndarray
+    latency: dict[str, np.ndarray]
+    """direction -> (K, 3) int64 rows of seq, sent_ns, received_ns."""
+    pca_events: list
+    faults: list[tuple[int, str]]
+    stats: dict
+    peer_meta: dict = field(default_factory=dict)
+
+
+class TwinRunner:
+    def __init__(self, cfg: TwinRunConfig, plan: np.ndarray) -> None:
+        self.cfg = cfg
+        self.ch = chain(cfg.robot)
+        self.plan = plan
+        self.codec = get_codec(cfg.codec) if cfg.transport == "mqtt" else LosslessCodec()
+        self.lock = threading.Lock()
+        self.phys_q: np.ndarray | None = None
+        self.phys_t: int | None = None
+        self.rx_t: list[int] = []
+        self.rx_q: list[tuple] = []
+        self.rx_seq: list[int] = []
+        self.rx_sent: list[int] = []
+        self.rt: list[tuple[int, int, int]] = []
+        self.sent_at: dict[int, int] = {}
+        self.last_ack = -1
+        self.malformed_state = 0
+        self.faults: list[tuple[int, str]] = []
+        self.peer_proc: subprocess.Popen | None = None
+        self.link = None
+        self._tmp = tempfile.TemporaryDirectory(prefix="cbtools-twin-")
+        self.peer_record = Path(self._tmp.name) / "peer.npz"
+
+    # -- state frames from the physical side --------------------------------------------------
+    def on_state(self, payload: bytes, received_ns: int) -> None:
+        try:
+            f = self.codec.decode(payload)
+        except FrameError as e:
+            with self.lock:
+                self.malformed_state += 1
+                self.faults.append((received_ns, f"malformed state frame: {e}"))
+            return
+        with self.lock:
+            self.phys_q = np.asarray(f.joints)
+            self.phys_t = received_ns
+            self.rx_t.append(received_ns)
+            self.rx_q.append(f.joints)
+            self.rx_seq.append(f.seq)
+            self.rx_sent.append(f.sent_ns)
+            if f.ack > self.last_ack:
+                self.last_ack = f.ack
+                sent = self.sent_at.pop(f.ack, None)
+                if sent is not None:
+                    self.rt.append((f.ack, sent, received_ns))
+
+    # -- set-up --------------------------------------------------------------------------------
+    def _spawn_peer(self, extra: list[str]) -> str:
+        c = self.cfg
+        origin = ",".join(repr(float(v)) for v in self.plan[0])
+        args = [sys.executable, "-m", "cbtools.twin.peer", "--transport", c.transport, "--robot", c.robot,
+                "--mode", c.peer, "--origin", origin, "--cycle-s", str(c.plc_cycle_s),
+                "--tau-s", str(c.filter_tau_s), "--state-rate", str(c.effective_state_rate),
+                "--record", str(self.peer_record), *extra]
+        err = open(Path(self._tmp.name) / "peer.err", "w")
+        self.peer_proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err,
+                                          text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        ready, _, _ = select.select([self.peer_proc.stdout], [], [], 30.0)
+        line = self.peer_proc.stdout.readline() if ready else ""
+        if not line.startswith("ready"):
+            self._stop_peer()
+            tail = (Path(self._tmp.name) / "peer.err").read_text()[-400:].strip().splitlines()
+            raise TransportError(f"the simulated physical robot did not start: {tail[-1] if tail else 'no output'}")
+        return line.split(maxsplit=1)[1].strip() if " " in line else ""
+
+    def connect(self, broker=None) -> None:
+        """broker: Address of the MQTT broker (mqtt transport)."""
+        c = self.cfg
+        if c.transport == "mqtt":
+            from cbtools.twin.mqtt import MqttLink
+
+            cmd_t, st_t = c.topics()
+            if c.peer != "none":
+                self._spawn_peer(["--broker", f"{broker.host}:{broker.port}", "--command-topic", cmd_t,
+                                  "--state-topic", st_t, "--qos", str(c.qos), "--codec", c.codec])
+            self.link = MqttLink(broker, role="virtual", send_topic=cmd_t, recv_topic=st_t,
+                                 on_payload=self.on_state, qos=c.qos)
+        else:
+            from cbtools.twin.ads import AdsLink
+
+            ip = c.ads_ip
+            if c.peer != "none":
+                ip = self._spawn_peer(["--ads-ip", c.ads_ip] if c.ads_ip else [])
+            self.link = AdsLink(ip, net_id=c.ads_net_id or None, ams_port=c.ads_port,
+                                command_var=c.ads_command_var, state_var=c.ads_state_var,
+                                on_payload=self.on_state)
+
+    # -- the control loop ----------------------------------------------------------------------
+    def run(self, on_tick=None) -> TwinRecording:
+        c = self.cfg
+        switch = sys.getswitchinterval()
+        sys.setswitchinterval(2e-4)                  # receive threads get the GIL promptly
+        try:
+            return self._run(on_tick)
+        finally:
+            sys.setswitchinterval(switch)
+
+    def _run(self, on_tick) -> TwinRecording:
+        c = self.cfg
+        pb = Playback(self.plan, PcaConfig(c.pca_threshold, c.pca_threshold_m, c.silence_s))
+        period = int(1e9 / c.effective_rate)
+        n_ticks = int(round(c.duration * c.effective_rate)) if c.duration > 0 else None
+        vt, vq, ct, cs, cq, ok = [], [], [], [], [], []
+        seq = 0
+        t0 = deadline = time.monotonic_ns()
+        # wait for the first state so the PCA starts from a measured pose
+        while self.phys_q is None and time.monotonic_ns() - t0 < 5e9:
+            self.link.poll()
+            time.sleep(0.002)
+        deadline = time.monotonic_ns()
+        tick = 0
+        while (n_ticks is None and not pb.done) or (n_ticks is not None and tick < n_ticks):
+            sleep_until(deadline)
+            now = time.monotonic_ns()
+            with self.lock:
+                pq, pt = self.phys_q, self.phys_t
+            cmd = pb.tick(now, pq, pt)
+            if pb.done and c.duration > 0:           # repeat the plan for the duration
+                pb.index = 0
+            bad = limits_violation(cmd, self.ch.lower, self.ch.upper, C.FRAME_JOINTS)
+            if bad is not None:                      # refused before it is sent
+                self.faults.append((now, f"command refused before sending: {bad}"))
+            else:
+                sent_ns = time.monotonic_ns()
+                payload = self.codec.encode(Frame(seq, sent_ns, -1, tuple(cmd.tolist())))
+                with self.lock:
+                    self.sent_at[seq] = sent_ns
+                accepted = self.link.send(payload)
+                ct.append(sent_ns); cs.append(seq); cq.append(cmd); ok.append(accepted)
+                seq += 1
+            vt.append(now); vq.append(pb.virtual.copy())
+            self.link.poll()
+            if on_tick is not None:
+                on_tick(tick, self)
+            tick += 1
+            deadline += period
+            if time.monotonic_ns() - deadline > 20 * period:   # stalled: do not burst to catch up
+                deadline = time.monotonic_ns()
+        time.sleep(0.1)                              # let in-flight frames land
+        self.link.poll()
+        return self._finish(pb, vt, vq, ct, cs, cq, ok)
+
+    def _stop_peer(self) -> dict:
+        if self.peer_proc is None:
+            return {}
+        try:
+            self.peer_proc.stdin.close()
+            self.peer_proc.wait(10)
+        except subprocess.TimeoutExpired:
+            self.peer_proc.kill()
+            self.peer_proc.wait()
+        self.peer_proc = None
+        if self.peer_record.exists():
+            import json
+
+            with np.load(self.peer_record) as z:
+                meta = json.loads(str(z["meta"]))
+                meta["rx"] = np.stack([z["seq"], z["sent_ns"], z["recv_ns"]], axis=1) if len(z["seq"]) else \
+                    np.zeros((0, 3), np.int64)
+            return meta
+        return {}
+
+    def close(self) -> dict:
+        meta = {}
+        if self.link is not None:
+            self.link.close()
+            self.link = None
+        meta = self._stop_peer()
+        self._tmp.cleanup()
+        return meta
+
+    def _finish(self, pb, vt, vq, ct, cs, cq, ok) -> TwinRecording:
+        reconnects = getattr(self.link, "reconnects", 0)
+        meta = self.close()
+        with self.lock:
+            rx = np.array(list(zip(self.rx_seq, self.rx_sent, self.rx_t)), np.int64).reshape(-1, 3)
+            lat = {C.DIR_STATE: rx, C.DIR_ROUNDTRIP: np.array(self.rt, np.int64).reshape(-1, 3)}
+            if "rx" in meta:
+                lat[C.DIR_COMMAND] = meta.pop("rx")
+            stats = {"commands_sent": len(cs), "commands_not_accepted": int(np.sum(~np.array(ok, bool))),
+                     "states_received": len(self.rx_t), "malformed_state": self.malformed_state,
+                     "malformed_command": int(meta.get("malformed", 0)),
+                     "refused_command": int(meta.get("refused", 0)),
+                     "states_sent": int(meta.get("state_sent", -1)),
+                     "reconnects_virtual": int(reconnects), "reconnects_physical": int(meta.get("reconnects", 0)),
+                     "pca_triggers": pb.triggers, "transport": self.cfg.transport}
+            faults = sorted(self.faults) + [(0, f"physical: {t}") for t in meta.get("faults", [])]
+            ch = self.ch
+            return TwinRecording(
+                names=ch.names, virtual_t=np.array(vt, np.int64), virtual_q=np.array(vq).reshape(-1, 7),
+                command_t=np.array(ct, np.int64), command_seq=np.array(cs, np.int64),
+                command_q=np.array(cq).reshape(-1, 7), command_sent=np.array(ok, bool),
+                physical_t=np.array(self.rx_t, np.int64), physical_q=np.array(self.rx_q).reshape(-1, 7),
+                state_seq=np.array(self.rx_seq, np.int64), latency=lat, pca_events=list(pb.events),
+                faults=faults, stats=stats, peer_meta=meta)
