@@ -14,7 +14,6 @@ import hashlib
 import importlib
 import os
 import pkgutil
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
@@ -188,7 +187,3 @@ def run_stage(name: str, inputs: Sequence[str | Path], output: str | Path,
     if not output.exists():
         raise RuntimeError(f"stage {name} returned without writing {output}")
     return result
-
-
-def _quiet_default() -> bool:
-    return not sys.stderr.isatty()

@@ -305,7 +305,7 @@ class Codec:
 
     def __init__(self, type_name: str, registry: SchemaRegistry):
         gen = _Gen(registry)
-        enc = gen.ns[gen.encoder(type_name)] if gen.encoder(type_name) else None
+        enc = gen.ns[gen.encoder(type_name)]
         dec = gen.ns[gen.decoder(type_name)]
         self.type_name = type_name
 

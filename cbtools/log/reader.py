@@ -25,8 +25,6 @@ class ChannelInfo:
     topic: str
     schema: str
     count: int
-    start_ns: int | None
-    end_ns: int | None
     id: int = 0
 
 
@@ -97,7 +95,7 @@ class LogReader:
         for cid, ch in sorted(s.channels.items()):
             schema = s.schemas.get(ch.schema_id)
             out.append(ChannelInfo(ch.topic, full_name(schema.name) if schema else "",
-                                   counts.get(cid, 0), None, None, id=cid))
+                                   counts.get(cid, 0), id=cid))
         return sorted(out, key=lambda c: c.topic)
 
     def time_span(self) -> tuple[int | None, int | None]:
