@@ -16,6 +16,7 @@ from typing import Callable
 
 Renderer = Callable[..., None]
 _RENDERERS: dict[str, list[Renderer]] = {}
+_BLUEPRINTS: dict[str, Callable] = {}
 
 
 def renderer(schema: str):
@@ -27,6 +28,21 @@ def renderer(schema: str):
         return fn
 
     return deco
+
+
+def blueprint(stage: str):
+    """Register `fn(rrb, topics: list[str]) -> rrb.Blueprint` for logs made by `stage`
+    (read from the log's provenance record)."""
+
+    def deco(fn: Callable) -> Callable:
+        _BLUEPRINTS[stage] = fn
+        return fn
+
+    return deco
+
+
+def blueprint_for(stage: str | None) -> Callable | None:
+    return _BLUEPRINTS.get(stage or "")
 
 
 def load_renderers() -> dict[str, list[Renderer]]:

@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Sequence
 
 from cbtools.log import LogReader
-from cbtools.view.registry import load_renderers
+from cbtools.view.registry import blueprint_for, load_renderers
 
 
 def view_logs(paths: Sequence[Path], save: Path | None = None, *,
@@ -26,6 +26,12 @@ def view_logs(paths: Sequence[Path], save: Path | None = None, *,
             rec.save(tmp)
         else:
             rec.spawn()
+        stage = (readers[0].provenance() or {}).get("stage")
+        make_blueprint = blueprint_for(stage)
+        if make_blueprint is not None:
+            import rerun.blueprint as rrb
+
+            rec.send_blueprint(make_blueprint(rrb, readers[0].topics()))
         for reader in readers:
             rec.log_file_from_path(reader.path)
             custom = [c for c in reader.channels() if c.schema in renderers]
