@@ -10,6 +10,8 @@ align_demos(demos, epsilon=0.002, n=1500, *, rot_scale=0.5, window=0.25, smooth=
 rdp_mask(points, epsilon) -> (N,) bool       key points, same result as ``rdp.rdp(..., algo='iter',
                                              return_mask=True)`` but vectorised per tree level
 resample_keep_keys(demo, mask, n, rot_scale) -> (n, 7) points on the simplified polyline
+resample_demo(demo, epsilon, n) -> (n, 7)     RDP + resampling of one demo
+warp_onto(reference, demo) -> (n, 7)          DTW of one resampled demo onto a reference phase
 validate_demo(demo, name, n)                 ValueError naming the demo and the bad field
 
 Orientation rides along with position: RDP and DTW run in the feature space
@@ -176,12 +178,53 @@ def warp_index(path: list[tuple[int, int]], n_ref: int, smooth: int) -> np.ndarr
     return idx
 
 
+def _warp_onto(ref_feat: np.ndarray, demo: np.ndarray, feat: np.ndarray, window: float,
+               smooth: int) -> tuple[np.ndarray, float]:
+    """DTW (dtaidistance, multivariate, C) of feat onto ref_feat; demo resampled to the ref."""
+    from dtaidistance import dtw_ndim
+
+    n = len(ref_feat)
+    kw = {"use_c": True}
+    if window > 0:
+        kw["window"] = max(2, int(np.ceil(window * max(n, len(feat)))))
+    path = dtw_ndim.warping_path(ref_feat, feat, **kw)
+    pa = np.asarray(path)
+    d = feat[pa[:, 1]] - ref_feat[pa[:, 0]]
+    return _interp_demo(demo, warp_index(path, n, smooth)), float(np.sqrt(np.sum(d * d)))
+
+
+def resample_demo(demo: np.ndarray, epsilon: float, n: int, *, rot_scale: float = 0.5,
+                  name: str = "demo", q_ref: np.ndarray | None = None) -> np.ndarray:
+    """One raw demo (N, 7) -> RDP -> n points keeping the key points, (n, 7).
+
+    Quaternions are made sign-continuous, in the hemisphere of ``q_ref`` (4,) if given.
+    """
+    d = validate_demo(demo, name, n)
+    d[:, 3:] = Q.sign_continuous(d[:, 3:])
+    if q_ref is not None and np.dot(d[0, 3:], q_ref) < 0:
+        d[:, 3:] *= -1.0
+    try:
+        return resample_keep_keys(d, rdp_mask(_features(d, rot_scale), epsilon), n, rot_scale)
+    except ValueError as e:
+        raise ValueError(f"{name}: {e}") from None
+
+
+def warp_onto(reference: np.ndarray, demo: np.ndarray, *, rot_scale: float = 0.5,
+              window: float = 0.25, smooth: int = 5) -> np.ndarray:
+    """DTW of a resampled demo (N, 7) onto a reference (n, 7): point k of the result is the
+    reference's phase k, (n, 7)."""
+    ref = np.array(reference, dtype=float)
+    d = np.array(demo, dtype=float)
+    d[:, 3:] = Q.sign_continuous(d[:, 3:])
+    ref[:, 3:] = Q.sign_align(Q.sign_continuous(ref[:, 3:]), d[0, 3:])
+    out, _ = _warp_onto(_features(ref, rot_scale), d, _features(d, rot_scale), window, smooth)
+    return out
+
+
 def align_demos(demos: list[np.ndarray], epsilon: float = 0.002, n: int = 1500, *,
                 rot_scale: float = 0.5, window: float = 0.25, smooth: int = 5,
                 names: list[str] | None = None) -> AlignResult:
     """RDP -> resample -> DTW (§3.5.1). See the module docstring for shapes and units."""
-    from dtaidistance import dtw_ndim
-
     names = names or [f"demo {i}" for i in range(len(demos))]
     if len(demos) < 2:
         raise ValueError(f"need at least two demonstrations, got {len(demos)}"
@@ -212,19 +255,12 @@ def align_demos(demos: list[np.ndarray], epsilon: float = 0.002, n: int = 1500, 
     feats = np.stack([_features(r, rot_scale) for r in res])
     mean = feats.mean(axis=0)
     ref = int(np.argmin(np.linalg.norm(feats - mean, axis=2).sum(axis=1)))
-    win = max(2, int(np.ceil(window * n))) if window > 0 else None
     aligned = np.empty_like(res)
     dist = np.zeros(len(res))
     for i, f in enumerate(feats):
         if i == ref:
             aligned[i] = res[i]
             continue
-        kw = {"use_c": True}
-        if win is not None:
-            kw["window"] = win
-        path = dtw_ndim.warping_path(feats[ref], f, include_distance=False, **kw)
-        d = f[[j for _, j in path]] - feats[ref][[k for k, _ in path]]
-        dist[i] = float(np.sqrt(np.sum(d * d)))
-        aligned[i] = _interp_demo(res[i], warp_index(path, n, smooth))
+        aligned[i], dist[i] = _warp_onto(feats[ref], res[i], f, window, smooth)
     return AlignResult(aligned=aligned, resampled=res, keypoints=tuple(keys),
                        reference=ref, dtw_distance=dist)

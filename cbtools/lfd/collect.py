@@ -46,7 +46,7 @@ class ExpertStyle:
     """Std of the smooth positional tremor, m."""
     rot_noise_deg: float = 1.5
     """Std of the smooth orientation tremor, deg."""
-    placement_noise_scale: float = 0.15
+    placement_noise_scale: float = 0.08
     """Tremor scale during the final descent onto the flanges (careful placement)."""
     tilt_deg: tuple[float, float] = (50.0, 60.0)
     """Range of the insertion tilt, deg."""
@@ -151,7 +151,7 @@ def sample_motion(key: np.ndarray, names: list[str], rng: np.random.Generator,
     t[0], t[-1] = 0.0, total
     seg = np.clip(np.searchsorted(t0s, t, side="right") - 1, 0, len(names) - 1)
     s = np.clip((t - t0s[seg]) / (t1s[seg] - t0s[seg]), 0.0, 1.0)
-    s = _min_jerk(s)
+    s = np.clip(_min_jerk(s), 0.0, 1.0)
     pos = key[seg, :3] + s[:, None] * (key[seg + 1, :3] - key[seg, :3])
     rots = Rotation.from_quat(key[:, 3:])
     quat = np.empty((n, 4))

@@ -108,22 +108,32 @@ class IKSolver:
 
     def _target(self, poses: np.ndarray):
         torch = self.torch
-        p = torch.as_tensor(poses[..., :3], dtype=torch.float64)
-        q = torch.as_tensor(np.concatenate([poses[..., 6:7], poses[..., 3:6]], -1), dtype=torch.float64)
+        p = torch.tensor(np.ascontiguousarray(poses[..., :3]), dtype=torch.float64)
+        q = torch.tensor(np.concatenate([poses[..., 6:7], poses[..., 3:6]], -1), dtype=torch.float64)
         return p, q / q.norm(dim=-1, keepdim=True)
 
     def _iterate(self, q, p_t, q_t, iters: int):
-        """`iters` projected DLS steps on flat batches q (B, dof) towards (p_t, q_t)."""
+        """Up to `iters` projected DLS steps on flat batches q (B, dof) towards (p_t, q_t);
+        waypoints already within a tenth of the tolerance stop iterating (active set)."""
         torch = self.torch
         lam2 = self.cfg.damping ** 2
         eye = torch.eye(6, dtype=q.dtype)
+        q = q.clone()
+        active = torch.arange(len(q))
+        tol_p, tol_r = 0.1 * self.cfg.pos_tol, 0.1 * np.radians(self.cfg.rot_tol_deg)
         for _ in range(iters):
-            J, m = self.chain.jacobian(q, ret_eef_pose=True)
-            e = torch.cat([p_t - m[:, :3, 3], _rot_error(q_t, _quat_wxyz(m[:, :3, :3]))], -1)
+            qa = q[active]
+            J, m = self.chain.jacobian(qa, ret_eef_pose=True)
+            e = torch.cat([p_t[active] - m[:, :3, 3], _rot_error(q_t[active], _quat_wxyz(m[:, :3, :3]))], -1)
+            done = (e[:, :3].norm(dim=-1) < tol_p) & (e[:, 3:].norm(dim=-1) < tol_r)
             # dq = J^T (J J^T + lambda^2 I)^-1 e
             jjt = J @ J.transpose(1, 2) + lam2 * eye
             dq = (J.transpose(1, 2) @ torch.linalg.solve(jjt, e.unsqueeze(-1))).squeeze(-1)
-            q = torch.minimum(torch.maximum(q + dq, self.lo), self.hi)
+            dq[done] = 0.0
+            q[active] = torch.minimum(torch.maximum(qa + dq, self.lo), self.hi)
+            active = active[~done]
+            if len(active) == 0:
+                break
         return q
 
     def _errors(self, q, p_t, q_t):

@@ -104,6 +104,11 @@ def windowed_eigen_mean(q: np.ndarray, half: int) -> np.ndarray:
 
 
 def angle_between(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
-    """Rotation angle (rad) between unit quaternions, broadcasting."""
-    d = np.abs(np.sum(np.asarray(q0) * np.asarray(q1), axis=-1))
-    return 2.0 * np.arccos(np.clip(d, 0.0, 1.0))
+    """Rotation angle (rad) between unit quaternions, broadcasting.
+
+    2 atan2(|q0 - q1|, |q0 + q1|) after sign alignment: exact near 0, where arccos of the
+    dot product loses half the digits.
+    """
+    q0, q1 = np.broadcast_arrays(np.asarray(q0, float), np.asarray(q1, float))
+    s = np.where(np.sum(q0 * q1, axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    return 2.0 * np.arctan2(np.linalg.norm(q0 - s * q1, axis=-1), np.linalg.norm(q0 + s * q1, axis=-1))

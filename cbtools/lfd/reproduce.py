@@ -8,7 +8,7 @@ reproduce(gc, start_xyz, target_xyz=None, method="gco", rng=None, **opts) -> (L,
 reproduce_detail(...) -> Reproduction        the same, with the case taken and the GC used
 sample_section_point(gc, s, rng, eta_max=1.0) -> (3,)   a random point inside cross-section s
 project_step(gc, p_t, t, eta) -> (3,)                   one literal plane-to-plane step
-orientations(gc, s0, method) -> (n - s0, 4)             the orientation profile alone
+orientations(gc, s0, method, table=None) -> (n - s0, 4) the orientation profile alone
 
 method: "gc" (slerp from the start to the final orientation, no constraint), "gco1" (the one
 critical orientation at the insertion point), "gco" (every critical orientation of §3.5.3).
@@ -91,15 +91,21 @@ def _taper(gc: GC, s0: int, converge: bool) -> np.ndarray:
     return w
 
 
-def positions(gc: GC, s0: int, eta: float, theta: float, converge: bool = True) -> np.ndarray:
-    """Algorithm 1 from cross-section s0 with the ratio eta and angle theta kept, (n - s0, 3)."""
+def positions(gc: GC, s0: int, eta: float, theta, converge: bool = True) -> np.ndarray:
+    """Algorithm 1 from cross-section s0 with the ratio eta and angle theta kept, (n - s0, 3).
+
+    theta is one angle (the plane-to-plane transfer of Eq 3.13) or one per cross-section.
+    """
     rows = np.arange(s0, gc.n)
-    r = eta * _taper(gc, s0, converge) * gc.radius_at(theta, rows)
+    th = theta if np.ndim(theta) == 0 else np.asarray(theta, float)
+    r = eta * _taper(gc, s0, converge) * gc.radius_at(th, rows)
     f = gc.frames[rows]
-    return gc.directrix[rows] + r[:, None] * (np.cos(theta) * f[:, :, 0] + np.sin(theta) * f[:, :, 1])
+    c, s = np.cos(th), np.sin(th)
+    c, s = (c, s) if np.ndim(th) == 0 else (c[:, None], s[:, None])
+    return gc.directrix[rows] + r[:, None] * (c * f[:, :, 0] + s * f[:, :, 1])
 
 
-def orientations(gc: GC, s0: int, method: str) -> np.ndarray:
+def orientations(gc: GC, s0: int, method: str, table: np.ndarray | None = None) -> np.ndarray:
     """Orientation profile from cross-section s0 to the end, (n - s0, 4) xyzw.
 
     Key frames: the mean orientation at s0, the critical orientations after s0 ("gco1": the
@@ -110,11 +116,12 @@ def orientations(gc: GC, s0: int, method: str) -> np.ndarray:
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     n = gc.n
-    keys = {s0: gc.mean_orientations[s0], n - 1: gc.mean_orientations[n - 1]}
+    mean = gc.mean_orientations if table is None else table
+    keys = {s0: mean[s0], n - 1: mean[n - 1]}
     if method == "gco1":
-        crit = {gc.insertion_index: gc.mean_orientations[gc.insertion_index]}
+        crit = {gc.insertion_index: mean[gc.insertion_index]}
     elif method == "gco":
-        crit = dict(zip(gc.critical_indices.tolist(), gc.critical_orientations))
+        crit = {int(i): mean[i] for i in gc.critical_indices}
     else:
         crit = {}
     keys.update({k: v for k, v in crit.items() if k >= s0})

@@ -13,8 +13,9 @@ Each keypoint is also a TF frame of the same name whose origin is the keypoint.
 
 from __future__ import annotations
 
-KEYPOINTS: tuple[str, ...] = ("cabin", "boom_stick", "stick_bucket", "bucket_tip")
-"""Keypoint names, in annotation order."""
+from cbtools.sim.excavator import (IMU_BODIES, KEYPOINTS, LABEL_BACKGROUND, LABEL_CAMERA_ARM,  # noqa: F401
+                                   LABEL_DISTRACTOR, LABEL_GROUND, LABEL_MOUND, LABEL_TRUCK,
+                                   MACHINES, WORLD as WORLD_FRAME)
 
 SKELETON: tuple[tuple[str, str], ...] = (
     ("cabin", "boom_stick"),        # boom
@@ -34,11 +35,7 @@ VIS_VISIBLE = 2
 SCALE_REFERENCE_PX = 200.0
 """``scale`` is the machine's bounding-box height divided by this (MPII convention)."""
 
-IMU_LINKS: tuple[str, ...] = ("cabin", "boom", "stick", "bucket")
-"""The bodies carrying an IMU (one ``sensor_msgs/Imu`` topic each)."""
-
 # Frames.
-WORLD_FRAME = "world"
 CAMERA_FRAME = "camera_link"
 """Camera body frame (REP 103: x forward, y left, z up)."""
 CAMERA_OPTICAL_FRAME = "camera_optical"
@@ -70,16 +67,10 @@ TOPIC_OCCLUSION = "/occlusion"
 MEDIA_JSON = "application/json"
 ATTACH_MPII = "annotations_mpii.json"
 ATTACH_H36M = "annotations_h36m.json"
-
-# Segmentation label ids (mono8). Machine links take 1..99 in the order the rig lists them.
-LABEL_BACKGROUND = 0
-LABEL_GROUND = 100
-LABEL_MOUND = 101
-LABEL_TRUCK = 102
-LABEL_DISTRACTOR = 103
-LABEL_CAMERA_ARM = 104
+TOPIC_IMPORT_SKIPPED = "/import/skipped"
+"""std_msgs/msg/String, one per image import-images skipped: 'NAME: reason'."""
 
 
 def imu_topic(link: str) -> str:
-    """Topic of the IMU on ``link`` (one of IMU_LINKS)."""
+    """Topic of the IMU on body ``link`` (one of IMU_BODIES: cabin, boom, stick, bucket)."""
     return f"{TOPIC_IMU_PREFIX}{link}"

@@ -4,9 +4,11 @@ Frames (REP 103):
 * ``camera_link``    x forward, y left, z up (the camera body),
 * ``camera_optical`` z forward, x right, y down (what ``CameraInfo`` and pixels refer to).
 
-Pixels follow OpenCV/ROS: ``(u, v) = (0, 0)`` is the *centre* of the top-left pixel, so a
-W x H image with a centred principal point has ``cx = (W - 1) / 2``. With that, the matrix
-``K`` written to ``CameraInfo`` reprojects the pybullet rendering exactly (tested).
+Pixels follow OpenCV/ROS: ``(u, v) = (0, 0)`` is the *centre* of the top-left pixel. An ideal
+OpenGL rasteriser would put the optical axis at ``((W - 1) / 2, (H - 1) / 2)``; pybullet's
+TinyRenderer puts it at ``(W / 2, H / 2 - 1)`` (half a pixel right and up; measured with
+rendered spheres in tests/pose/test_camera.py). ``K`` describes the images as rendered, so
+keypoints reprojected with the ``CameraInfo`` land on the rendered pixels.
 
 Camera poses in the Appendix A ``camPose`` layout are ``(X, Y, Z, yaw, pitch, roll)``: the
 position of ``camera_link`` in the world and its ZYX Euler angles in radians (pitch > 0 looks
@@ -64,9 +66,9 @@ class Pinhole:
 
     @property
     def K(self) -> np.ndarray:
-        """(3, 3) intrinsic matrix, ROS/OpenCV pixel-centre convention."""
-        return np.array([[self.fx, 0.0, (self.width - 1) / 2.0],
-                         [0.0, self.fy, (self.height - 1) / 2.0],
+        """(3, 3) intrinsic matrix of the rendered images (principal point: module docstring)."""
+        return np.array([[self.fx, 0.0, self.width / 2.0],
+                         [0.0, self.fy, self.height / 2.0 - 1.0],
                          [0.0, 0.0, 1.0]])
 
     @property

@@ -146,13 +146,13 @@ class CellSpec:
 
 
 # -- the site used by the experiment ------------------------------------------------------
-SITE_DUCTS = (duct_over(3, 2), duct_over(4, 1), duct_over(2, 3, bottom=0.30))
+SITE_DUCTS = (duct_over(3, 2), duct_over(2, 3, bottom=0.30), duct_over(1, 3))
 """Ducts in the plenum of the experiment's ceiling (world AABBs)."""
 DEMO_TARGETS = ((2, -1), (2, 0), (2, 1))
 """The three target cells that are demonstrated (phase 1)."""
-NEW_TARGETS = ((3, -2), (3, -1), (3, 0), (3, 1), (1, -1), (1, 1), (2, -2), (2, 2), (4, 0), (4, -1))
-"""Ten target cells never demonstrated (phase 2); (3, 1), (2, 2) and (4, 0) lie next to a duct
-that the demonstrated insertion would hit."""
+NEW_TARGETS = ((3, 1), (3, -1), (2, 2), (3, -2), (3, 0), (1, 2), (2, -2), (1, -2), (2, -3), (1, -3))
+"""Ten target cells never demonstrated (phase 2). Next to (3, 1), (2, 2) and (1, 2) runs a duct
+that the demonstrated way of inserting would hit, so those need a refinement."""
 
 
 def site(target: tuple[int, int]) -> CellSpec:
@@ -272,13 +272,15 @@ def tool_from_tile(tile_poses: np.ndarray) -> np.ndarray:
 
 
 def in_landing_zone(cell: CellSpec, poses: np.ndarray, tilt_deg: float = 3.0, xy_tol: float = 0.015,
-                    height: float = 0.035) -> np.ndarray:
+                    height: float = 0.035, below: float = 0.003) -> np.ndarray:
     """(N,) bool: the tile is being set down on the target cell's flanges (level within
-    `tilt_deg`, centred within `xy_tol` m, its bottom less than `height` m above the plane).
+    `tilt_deg`, centred within `xy_tol` m, its bottom less than `height` m above the plane
+    and not more than `below` m under it).
     Touching the target's own flanges there is the placement, not a collision."""
     poses = np.atleast_2d(np.asarray(poses, float))
     normal_z = _rotations(poses[:, 3:7])[:, 2, 2]
     c = cell.target_center()
     near = np.linalg.norm(poses[:, :2] - c[:2], axis=1) <= xy_tol
-    low = poses[:, 2] - c[2] <= height
+    dz = poses[:, 2] - c[2]
+    low = (dz <= height) & (dz >= -below)
     return (normal_z >= np.cos(np.radians(tilt_deg))) & near & low

@@ -210,7 +210,7 @@ def _kuka_bucket() -> Rig:
     poses = {"carry": (1.1, -0.4, -2.3), "dig_start": (0.9, -0.55, -1.2),
              "dig_end": (1.2, -1.0, -2.5), "dump": (1.3, -0.1, -1.0)}
     tool = Tool(RIG_DIR / "kuka_bucket.urdf", "bucket", p + "tool0", np.eye(4))
-    cam_arm = Chain("cam_arm/", tree, _T((4.6, -0.4, 0.0), np.pi))
+    cam_arm = Chain("cam_arm/", tree, _T((5.4, -0.4, 0.0), np.pi))
     return Rig("kuka-bucket", Chain(p, tree), ("A1", "A2", "A3", "A5"), {"A4": 0.0, "A6": 0.0},
                kps, {"cabin": p + "link_1", "boom": p + "link_2", "stick": p + "link_3",
                      "bucket": "bucket"}, poses, tool=tool, camera_arm=cam_arm,

@@ -32,16 +32,16 @@ class Cycle:
 
     @property
     def duration(self) -> float:
-        return float(self.times[-1])
+        return float(self.times[-1] - self.times[0])
 
     def _segment(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        t = np.clip(np.asarray(t, dtype=np.float64), 0.0, self.duration)
+        t = np.clip(np.asarray(t, dtype=np.float64), self.times[0], self.times[-1])
         k = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 2)
         s = (t - self.times[k]) / (self.times[k + 1] - self.times[k])
         return k, s
 
     def sample(self, t: np.ndarray) -> np.ndarray:
-        """Semantic angles (N, 4) at times t (N,) s; held at the ends outside [0, duration]."""
+        """Semantic angles (N, 4) at times t (N,) s; held at the ends outside the waypoints."""
         k, s = self._segment(t)
         h = s ** 3 * (10.0 - 15.0 * s + 6.0 * s ** 2)  # quintic smoothstep
         a, b = self.waypoints[k], self.waypoints[k + 1]

@@ -21,14 +21,30 @@ PAINTED = {"excavator": ("excavator/upper", "excavator/boom", "excavator/stick")
 """Links whose colour domain randomisation repaints."""
 
 
+def import_pybullet():
+    """pybullet, imported without its 'build time' banner on stderr (one-line errors stay one line)."""
+    import os
+    import sys
+
+    if "pybullet" not in sys.modules:
+        sys.stderr.flush()
+        saved, null = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, 2)
+            import pybullet  # noqa: F401
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            os.close(null)
+    return sys.modules["pybullet"]
+
+
 class World:
     """The rig, its ground and the run's scene in one pybullet DIRECT connection."""
 
     def __init__(self, rig: Rig, cam: Pinhole):
-        import pybullet
-
-        self.p, self.rig, self.cam = pybullet, rig, cam
-        p = pybullet
+        p = import_pybullet()
+        self.p, self.rig, self.cam = p, rig, cam
         self.cid = p.connect(p.DIRECT)
         self._tmp = tempfile.TemporaryDirectory(prefix="cbtools-tex-")
         self._labels: dict[int, int] = {}
@@ -59,7 +75,6 @@ class World:
             self._label(self.truck, -1, LABEL_TRUCK)
         self._scene_bodies: list[int] = []
         self._light: dict = {}
-        self._paint = {i: d[7] for i, d in ((d[1], d) for d in p.getVisualShapeData(self.machine, physicsClientId=self.cid))}
 
     # -- setup helpers --------------------------------------------------------------------
     def _urdf(self, rig: Rig) -> Path:
@@ -114,11 +129,10 @@ class World:
             z = 0.0 if scene.truck is not None else -50.0
             p.resetBasePositionAndOrientation(self.truck, [x, y, z], [0, 0, np.sin(yaw / 2), np.cos(yaw / 2)],
                                               physicsClientId=cid)
-        idx = self._link_index
-        for name in PAINTED[self.rig.name]:
-            rgba = scene.machine_rgba if scene.machine_rgba is not None else self._paint.get(idx[name])
-            if rgba is not None:
-                p.changeVisualShape(self.machine, idx[name], rgbaColor=list(rgba), physicsClientId=cid)
+        if scene.machine_rgba is not None:  # repaints whole links (pybullet has no per-shape colour)
+            for name in PAINTED[self.rig.name]:
+                p.changeVisualShape(self.machine, self._link_index[name],
+                                    rgbaColor=list(scene.machine_rgba), physicsClientId=cid)
         p.changeVisualShape(self.ground, -1, rgbaColor=list(scene.ground_rgba), physicsClientId=cid)
         if scene.ground_texture_seed is not None:
             p.changeVisualShape(self.ground, -1, textureUniqueId=self._texture(scene.ground_texture_seed),

@@ -10,6 +10,7 @@ loopback address (127.0.0.x) where that port is free.
 """
 from __future__ import annotations
 
+import collections
 import ctypes
 import threading
 import time
@@ -41,7 +42,7 @@ class AdsLink(Link):
         self.net_id = net_id or default_net_id(ip)
         where = f"ADS {self.net_id}:{ams_port} at {ip}:{AMS_TCP_PORT}"
         self.where = where
-        check_reachable(Address(ip, AMS_TCP_PORT), f"PLC ({where})")
+        check_reachable(Address(ip, AMS_TCP_PORT), f"PLC (AMS net id {self.net_id}, port {ams_port})")
         self._on_payload = on_payload
         self._last = b""
         self._lock = threading.Lock()
@@ -116,6 +117,9 @@ class StandInPlc:
         self.handler.add_variable(self.command)
         self.handler.add_variable(self.state)
         self.server, self.ip = self._bind(ip)
+        # the test server keeps every request it saw; bound it so a long run does not grow
+        self.server.request_history = collections.deque(maxlen=10_000)
+        self.server.server.listen(5)                 # listen before the thread does: no refused race
         self.server.start()
 
     def _bind(self, ip: str | None):

@@ -60,6 +60,8 @@ class TwinRunConfig:
     """No physical state for this long counts as silence (PCA holds), seconds."""
     n_goals: int = 10
     """Random goal poses for --trajectory random."""
+    cartesian_speed: float = 0.25
+    """End-effector speed of the Cartesian path experiments, m/s."""
 
     def __post_init__(self) -> None:
         if self.transport not in TRANSPORTS:
@@ -78,7 +80,7 @@ class TwinRunConfig:
             raise ValueError(f"duration must be >= 0 s, got {self.duration}")
         if self.transport == "ads" and self.peer == "none" and not self.ads_ip:
             raise ValueError("ads_ip is required with --peer none (the address of the PLC)")
-        for name in ("plc_cycle_s", "pca_threshold", "pca_threshold_m", "silence_s"):
+        for name in ("cartesian_speed", "plc_cycle_s", "pca_threshold", "pca_threshold_m", "silence_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
 

@@ -27,6 +27,25 @@ def _origin(el) -> np.ndarray:
     return T
 
 
+def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rodrigues: R = I + sin(a) K + (1 - cos(a)) K^2 for the unit axis' cross matrix K."""
+    x, y, z = axis
+    K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
+
+
+def _rotvec(R: np.ndarray) -> np.ndarray:
+    """Rotation vector of R (small-angle safe; used for IK errors, |angle| < pi)."""
+    c = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
+    a = np.arccos(c)
+    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if a < 1e-6:
+        return 0.5 * v
+    if a > np.pi - 1e-4:
+        return Rotation.from_matrix(R).as_rotvec()
+    return a / (2.0 * np.sin(a)) * v
+
+
 @dataclass(frozen=True)
 class _Joint:
     origin: np.ndarray   # (4, 4) parent_T_joint
@@ -78,8 +97,9 @@ class Chain:
     def fk(self, q: np.ndarray) -> np.ndarray:
         """q : (N, 7) or (7,) -> (N, 4, 4) / (4, 4) root_T_tool0."""
         q = np.asarray(q, dtype=np.float64)
-        single = q.ndim == 1
-        q = np.atleast_2d(q)
+        if q.ndim == 1:
+            return self._frames(q)[-1]
+        single = False
         T = np.broadcast_to(np.eye(4), (len(q), 4, 4)).copy()
         for j in self.joints:
             T = T @ j.origin
@@ -92,7 +112,26 @@ class Chain:
                 M = np.broadcast_to(np.eye(4), (len(q), 4, 4)).copy()
                 M[:, :3, 3] = q[:, j.slot, None] * j.axis
                 T = T @ M
-        return T[0] if single else T
+        return T
+
+    def _frames(self, q: np.ndarray) -> list[np.ndarray]:
+        """(7,) -> root_T_frame after each URDF joint (the last is tool0)."""
+        T = np.eye(4)
+        out = []
+        for j in self.joints:
+            T = T @ j.origin
+            if j.kind == "revolute":
+                M = np.eye(4); M[:3, :3] = _rot(j.axis, q[j.slot])
+                T = T @ M
+            elif j.kind == "prismatic":
+                M = np.eye(4); M[:3, 3] = q[j.slot] * j.axis
+                T = T @ M
+            out.append(T)
+        return out
+
+    def joint_positions(self, q: np.ndarray) -> np.ndarray:
+        """(7,) -> (K, 3): root, every joint's origin, then tool0, in the root frame (a stick arm)."""
+        return np.array([np.zeros(3)] + [T[:3, 3] for T in self._frames(np.asarray(q, float))])
 
     def ee_position(self, q: np.ndarray) -> np.ndarray:
         """(N, 7) -> (N, 3) tool0 position in the root frame, m."""
@@ -107,7 +146,7 @@ class Chain:
             T = T @ j.origin
             if j.kind == "revolute":
                 axes.append((j.slot, T[:3, :3] @ j.axis, T[:3, 3].copy(), "r"))
-                M = np.eye(4); M[:3, :3] = Rotation.from_rotvec(q[j.slot] * j.axis).as_matrix()
+                M = np.eye(4); M[:3, :3] = _rot(j.axis, q[j.slot])
                 T = T @ M
             elif j.kind == "prismatic":
                 axes.append((j.slot, T[:3, :3] @ j.axis, T[:3, 3].copy(), "p"))
@@ -131,7 +170,7 @@ class Chain:
         for _ in range(iters):
             T = self.fk(q)
             dp = target[:3, 3] - T[:3, 3]
-            dr = (Rotation.from_matrix(target[:3, :3]) * Rotation.from_matrix(T[:3, :3]).inv()).as_rotvec()
+            dr = _rotvec(target[:3, :3] @ T[:3, :3].T)
             e = np.concatenate([dp, dr])
             if np.linalg.norm(dp) < tol and np.linalg.norm(dr) < tol:
                 break

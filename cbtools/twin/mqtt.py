@@ -72,9 +72,16 @@ class MqttLink(Link):
         if not self._connected.is_set():
             return False
         info = self.client.publish(self.send_topic, payload, qos=self.qos)
+        self._last_info = info
         return info.rc == mqtt.MQTT_ERR_SUCCESS
 
     def close(self) -> None:
+        last = getattr(self, "_last_info", None)
+        if last is not None and self._connected.is_set():
+            try:                                     # the last frame leaves before DISCONNECT
+                last.wait_for_publish(0.5)
+            except (RuntimeError, ValueError):
+                pass
         try:
             self.client.disconnect()
         finally:

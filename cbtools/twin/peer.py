@@ -111,7 +111,8 @@ class Peer:
             where = self.plc.ip
         with self.lock:
             self.core.cycle()
-            self._publish(time.monotonic_ns())
+            if self.plc is not None:               # the state variable holds a pose from the start;
+                self._publish(time.monotonic_ns())  # over MQTT nobody listens yet (it would count lost)
         stop = threading.Event()
         threading.Thread(target=lambda: (sys.stdin.read(), stop.set()), daemon=True).start()
         print(f"ready {where}", flush=True)

@@ -12,7 +12,9 @@ from cbtools.twin.kinematics import Chain, slerp_poses
 #: Named trajectories of --trajectory (anything else is a log path).
 EXPERIMENTS = ("reach", "x", "y", "z", "triangle", "cartesian", "random")
 REACH_WAYPOINTS = 1500
-"""The MATLAB reaching trajectory of experiment 2 had 1,500 waypoints."""
+"""The MATLAB reaching trajectory of experiment 2 had 1,500 waypoints ..."""
+REACH_RATE = 250.0
+"""... played here at 250 Hz (6 s); other control rates resample the same motion."""
 
 
 def joint_mode(q_start, q_goal, vmax, amax, dt: float) -> np.ndarray:
@@ -52,22 +54,26 @@ def _trapezoid(t: np.ndarray, ta: float, T: float) -> np.ndarray:
 
 
 def cartesian_path(ch: Chain, q_seed, waypoints: np.ndarray, speed_m_s: float, dt: float,
-                   max_ik_error_m: float = 1e-4) -> np.ndarray:
+                   max_ik_error_m: float = 1e-4, ik_step_m: float = 0.001) -> np.ndarray:
     """Waypoints (K, 4, 4) root_T_tool0 -> joints (N, 7): straight lines at ``speed_m_s``,
-    orientation slerped, IK per control step seeded by the previous step."""
+    orientation slerped, IK every ``ik_step_m`` along the path (seeded by the previous
+    solution), then resampled in time to one row per control tick ``dt``."""
     q = np.array(q_seed, float)
-    rows = [q.copy()]
+    rows, times = [q.copy()], [0.0]
     here = ch.fk(q)
+    t = 0.0
     for target in waypoints:
         length = float(np.linalg.norm(target[:3, 3] - here[:3, 3]))
-        n = max(2, int(math.ceil(length / (speed_m_s * dt))) + 1)
-        for pose in slerp_poses(here, target, n)[1:]:
+        n = max(2, int(math.ceil(length / ik_step_m)) + 1)
+        for k, pose in enumerate(slerp_poses(here, target, n)[1:], start=1):
             q, err = ch.ik(pose, q)
             if err > max_ik_error_m:
                 raise ValueError(f"Cartesian path leaves the reachable workspace (IK error {err * 1e3:.2f} mm)")
             rows.append(q.copy())
+            times.append(t + length * k / (n - 1) / speed_m_s)
+        t += length / speed_m_s
         here = target
-    return np.array(rows)
+    return resample(np.array(times), np.array(rows), dt)
 
 
 def _offset(T: np.ndarray, dxyz) -> np.ndarray:
@@ -130,7 +136,8 @@ def experiment_plan(ch: Chain, name: str, dt: float, *, seed: int = 0, vel_scale
     amax = 2.0 * vmax
     home = ch.home
     if name == "reach":
-        return reach_trajectory(ch)
+        q = reach_trajectory(ch)
+        return resample(np.arange(len(q)) / REACH_RATE, q, dt) if abs(dt * REACH_RATE - 1) > 1e-9 else q
     if name in ("x", "y", "z", "triangle"):
         q0 = work_pose(ch)
         return cartesian_path(ch, q0, cartesian_waypoints(ch, q0, name), cartesian_speed_m_s, dt)

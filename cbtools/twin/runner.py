@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cbtools.errors import BadInput
 from cbtools.twin import constants as C
 from cbtools.twin.codec import Frame, FrameError, LosslessCodec, get_codec
 from cbtools.twin.config import TwinRunConfig
@@ -64,6 +65,7 @@ class TwinRunner:
         self.sent_at: dict[int, int] = {}
         self.last_ack = -1
         self.malformed_state = 0
+        self.refused_plan = 0
         self.faults: list[tuple[int, str]] = []
         self.peer_proc: subprocess.Popen | None = None
         self.link = None
@@ -145,9 +147,12 @@ class TwinRunner:
 
     def _run(self, on_tick) -> TwinRecording:
         c = self.cfg
-        pb = Playback(self.plan, PcaConfig(c.pca_threshold, c.pca_threshold_m, c.silence_s))
+        plan = self._refuse_out_of_limits(self.plan)
+        pb = Playback(plan, PcaConfig(c.pca_threshold, c.pca_threshold_m, c.silence_s))
         period = int(1e9 / c.effective_rate)
         n_ticks = int(round(c.duration * c.effective_rate)) if c.duration > 0 else None
+        # a single pass may be held by the PCA, but not forever
+        max_ticks = n_ticks or 3 * len(plan) + int(10 * c.effective_rate)
         vt, vq, ct, cs, cq, ok = [], [], [], [], [], []
         seq = 0
         t0 = deadline = time.monotonic_ns()
@@ -157,7 +162,7 @@ class TwinRunner:
             time.sleep(0.002)
         deadline = time.monotonic_ns()
         tick = 0
-        while (n_ticks is None and not pb.done) or (n_ticks is not None and tick < n_ticks):
+        while tick < max_ticks and (n_ticks is not None or not pb.done):
             sleep_until(deadline)
             now = time.monotonic_ns()
             with self.lock:
@@ -188,6 +193,24 @@ class TwinRunner:
         self.link.poll()
         return self._finish(pb, vt, vq, ct, cs, cq, ok)
 
+    def _refuse_out_of_limits(self, plan: np.ndarray) -> np.ndarray:
+        """Waypoints outside the joint limits are refused before anything is sent: each is
+        recorded as a fault and replaced by the last valid pose (the robot holds there)."""
+        out = np.array(plan, dtype=np.float64)
+        now = time.monotonic_ns()
+        last = None
+        for i, q in enumerate(out):
+            bad = limits_violation(q, self.ch.lower, self.ch.upper, C.FRAME_JOINTS)
+            if bad is None:
+                last = q.copy()
+                continue
+            self.faults.append((now, f"command refused before sending (waypoint {i}): {bad}"))
+            self.refused_plan += 1
+            if last is None:
+                raise BadInput(f"the first waypoint of the trajectory is outside the joint limits: {bad}")
+            out[i] = last
+        return out
+
     def _stop_peer(self) -> dict:
         if self.peer_proc is None:
             return {}
@@ -209,11 +232,15 @@ class TwinRunner:
         return {}
 
     def close(self) -> dict:
-        meta = {}
+        if self.cfg.transport == "ads" and self.link is not None:
+            self.link.close()                        # ADS: leave the PLC before it goes away
+            self.link = None
+        meta = self._stop_peer()                     # MQTT: peer first, nothing sent to a closed link
         if self.link is not None:
+            time.sleep(0.05)                         # its last states are still on the wire
+            self.link.poll()
             self.link.close()
             self.link = None
-        meta = self._stop_peer()
         self._tmp.cleanup()
         return meta
 
@@ -229,6 +256,7 @@ class TwinRunner:
                      "states_received": len(self.rx_t), "malformed_state": self.malformed_state,
                      "malformed_command": int(meta.get("malformed", 0)),
                      "refused_command": int(meta.get("refused", 0)),
+                     "refused_before_sending": self.refused_plan,
                      "states_sent": int(meta.get("state_sent", -1)),
                      "reconnects_virtual": int(reconnects), "reconnects_physical": int(meta.get("reconnects", 0)),
                      "pca_triggers": pb.triggers, "transport": self.cfg.transport}
@@ -241,3 +269,32 @@ class TwinRunner:
                 physical_t=np.array(self.rx_t, np.int64), physical_q=np.array(self.rx_q).reshape(-1, 7),
                 state_seq=np.array(self.rx_seq, np.int64), latency=lat, pca_events=list(pb.events),
                 faults=faults, stats=stats, peer_meta=meta)
+
+
+def run_session(cfg: TwinRunConfig, plan: np.ndarray, on_tick=None) -> TwinRecording:
+    """Broker (given, from the environment, or embedded), physical process, control loop."""
+    from contextlib import ExitStack
+
+    from cbtools.twin.broker import embedded_broker
+    from cbtools.twin.transport import check_reachable, parse_broker_url
+
+    with ExitStack() as stack:
+        addr = None
+        if cfg.transport == "mqtt":
+            url = cfg.broker_url()
+            if url:
+                addr = parse_broker_url(url)
+                check_reachable(addr, "MQTT broker")
+            else:
+                addr = stack.enter_context(embedded_broker())
+        runner = TwinRunner(cfg, plan)
+        try:
+            runner.connect(addr)
+        except BaseException:
+            runner.close()
+            raise
+        try:
+            return runner.run(on_tick)
+        except BaseException:
+            runner.close()
+            raise

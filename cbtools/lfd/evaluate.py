@@ -1,0 +1,190 @@
+"""Execute joint trajectories in the pybullet cell and score each installation trial.
+
+A trial is a joint trajectory (N, dof) for one scene. It fails `unreachable` when its IK
+reported any waypoint out of reach (it is then not executed), `collision` when the gripped
+tile touches a flange, a duct or the deck on the way (setting it down on the target's own
+flanges excepted, `ceiling.in_landing_zone`), and `threshold` when the released tile comes to
+rest with more than `threshold_cm3` of its volume outside the target tile volume (§3.6.3).
+
+`evaluate_trials` runs trials in one process or fans them out over a process pool; each trial
+is independent (its own scene and trajectory), so the same list can be sharded onto Ray.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cbtools.sim import ceiling as C
+
+FAILURES = ("collision", "threshold", "unreachable")
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """How a trial is executed and judged."""
+
+    robot: str = "kr120"
+    """Robot description the joint trajectories are for."""
+    threshold_cm3: float = 30.0
+    """Largest non-overlap volume of a successful installation, cm^3 (the paper's 30)."""
+    settle_s: float = 0.75
+    """Simulated time after releasing the tile before it is measured, s."""
+    contact_tol: float = 0.0
+    """Distance below which the tile counts as touching, m (0: actual contact)."""
+    processes: int = 1
+    """Worker processes for a list of trials."""
+
+    def __post_init__(self):
+        if self.threshold_cm3 <= 0:
+            raise ValueError(f"threshold_cm3 must be > 0, got {self.threshold_cm3}")
+        if self.settle_s < 0:
+            raise ValueError(f"settle_s must be >= 0, got {self.settle_s}")
+        if self.processes < 1:
+            raise ValueError(f"processes must be >= 1, got {self.processes}")
+
+
+@dataclass
+class Trial:
+    """One trial to execute."""
+
+    method: str
+    index: int
+    cell: C.CellSpec
+    q: np.ndarray
+    """(N, dof) joint positions, rad."""
+    reachable: np.ndarray | None = None
+    """(N,) bool from the IK; None: all reachable."""
+    start: np.ndarray | None = None
+    """(3,) tile start position, world m (None: taken from the first waypoint)."""
+    refined: bool = False
+
+
+@dataclass
+class TrialResult:
+    method: str
+    trial: int
+    success: bool
+    failure_reason: str
+    collided_with: str
+    non_overlap_cm3: float
+    threshold_cm3: float
+    min_clearance_m: float
+    start: np.ndarray
+    target: np.ndarray
+    target_cell: tuple[int, int]
+    n_waypoints: int
+    n_unreachable: int
+    refined: bool = False
+    rest_pose: np.ndarray = field(default_factory=lambda: np.full(7, np.nan))
+
+    def to_msg(self, stamp: dict) -> dict:
+        """As a cbtools_msgs/msg/TrialResult message dict."""
+        return {"header": {"stamp": stamp, "frame_id": "world"}, "method": self.method,
+                "trial": int(self.trial), "success": bool(self.success),
+                "failure_reason": self.failure_reason, "collided_with": self.collided_with,
+                "non_overlap_cm3": float(self.non_overlap_cm3), "threshold_cm3": float(self.threshold_cm3),
+                "min_clearance_m": float(self.min_clearance_m),
+                "start": dict(zip("xyz", map(float, self.start))),
+                "target": dict(zip("xyz", map(float, self.target))),
+                "target_cell": [int(v) for v in self.target_cell], "n_waypoints": int(self.n_waypoints),
+                "n_unreachable": int(self.n_unreachable), "refined": bool(self.refined)}
+
+
+def run_trial(world, trial: Trial, cfg: EvalConfig) -> TrialResult:
+    """Execute one trial in `world` (a CeilingWorld) and judge it."""
+    cell = trial.cell
+    world.set_cell(cell)
+    q = np.asarray(trial.q, float)
+    n_bad = 0 if trial.reachable is None else int((~np.asarray(trial.reachable, bool)).sum())
+    target = cell.target_center()
+    base = dict(method=trial.method, trial=trial.index, threshold_cm3=cfg.threshold_cm3, target=target,
+                target_cell=tuple(cell.target), n_waypoints=len(q), n_unreachable=n_bad, refined=trial.refined)
+    if n_bad or len(q) == 0:
+        start = trial.start if trial.start is not None else np.full(3, np.nan)
+        return TrialResult(success=False, failure_reason="unreachable", collided_with="",
+                           non_overlap_cm3=float("nan"), min_clearance_m=float("nan"), start=start, **base)
+    # kinematic replay: tile poses from pybullet's own FK of every waypoint
+    tool = np.empty((len(q), 7))
+    for i, qi in enumerate(q):
+        world.set_joints(qi)
+        tool[i] = world.tool_pose()
+    poses = C.tile_from_tool(tool)
+    start = poses[0, :3] if trial.start is None else np.asarray(trial.start, float)
+    free = ~C.in_landing_zone(cell, poses)
+    # exact boxes test first; pybullet's distance only where the tile comes within 5 cm
+    near = C.tile_overlaps(poses, world.boxes, margin=0.05).any(axis=1) & free
+    clearance, hit = 0.05, ""
+    for i in np.flatnonzero(near):
+        world.place_tile(poses[i])
+        d, name = world.closest(0.05)
+        if d < clearance:
+            clearance = d
+        if d < cfg.contact_tol and not hit:
+            hit = name
+    world.set_joints(q[-1])
+    world.hold_tile()
+    rest = world.release(cfg.settle_s)
+    volume = C.non_overlap_volume(rest, cell.target_pose())
+    if hit:
+        reason = "collision"
+    elif volume > cfg.threshold_cm3:
+        reason = "threshold"
+    else:
+        reason = ""
+    return TrialResult(success=not reason, failure_reason=reason, collided_with=hit, non_overlap_cm3=volume,
+                       min_clearance_m=clearance, start=start, rest_pose=rest, **base)
+
+
+def _worker(args):
+    trials, cfg = args
+    from cbtools.sim.ceiling_world import CeilingWorld
+
+    if not trials:
+        return []
+    with CeilingWorld(trials[0].cell, cfg.robot) as world:
+        return [run_trial(world, t, cfg) for t in trials]
+
+
+def evaluate_trials(trials: list[Trial], cfg: EvalConfig = EvalConfig(), progress=None) -> list[TrialResult]:
+    """Execute every trial; results in the order of `trials`. `progress(n_done)` is called
+    as trials finish (single process: after each; pool: after each shard)."""
+    if cfg.processes == 1 or len(trials) < 2:
+        from cbtools.sim.ceiling_world import CeilingWorld
+
+        out = []
+        if not trials:
+            return out
+        with CeilingWorld(trials[0].cell, cfg.robot) as world:
+            for t in trials:
+                out.append(run_trial(world, t, cfg))
+                if progress:
+                    progress(1)
+        return out
+    import multiprocessing as mp
+
+    n_shards = min(len(trials), cfg.processes * 4)
+    shards = [trials[k::n_shards] for k in range(n_shards)]
+    ctx = mp.get_context("spawn")
+    results: list = [None] * len(trials)
+    with ctx.Pool(cfg.processes) as pool:
+        for k, res in enumerate(pool.imap(_worker, [(s, cfg) for s in shards])):
+            for j, r in enumerate(res):
+                results[k + j * n_shards] = r
+            if progress:
+                progress(len(res))
+    return results
+
+
+def summarize(results: list[TrialResult]) -> dict:
+    """Counts per outcome of a list of results (one method)."""
+    n = len(results)
+    ok = sum(r.success for r in results)
+    vols = [r.non_overlap_cm3 for r in results if np.isfinite(r.non_overlap_cm3)]
+    out = {"trials": n, "successes": ok, "success_rate": ok / n if n else float("nan"),
+           "refined": sum(r.refined for r in results),
+           "mean_non_overlap_cm3": float(np.mean(vols)) if vols else float("nan")}
+    for f in FAILURES:
+        out[{"collision": "collisions"}.get(f, f)] = sum(r.failure_reason == f for r in results)
+    return out

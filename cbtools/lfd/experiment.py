@@ -1,0 +1,241 @@
+"""The paper's ceiling-tile protocol (§3.6.1, Tables 3.4 and 3.5) end to end.
+
+Phase 1: one GC per demonstrated target cell (3), `starts` start points drawn on each GC's
+first cross-section (50), each reproduced with GC, GCO with one critical orientation (gco1)
+and GCO with several (gco): 3 x 150 trials. Phase 2: `new_starts` start points (10) below
+the grid and `new_targets` target cells never demonstrated (10), every pair reproduced by
+Algorithm 3 from the translated GC of the nearest demonstrated cell with GC (gct) and GCO
+(gcot) orientations: 2 x 100 trials. Where the adapted cylinder or the carried tile hits the
+scene's boxes, Algorithm 4 asks the scripted expert for one demonstration of that scene from
+that start (`refine`); such trials are counted separately.
+
+Every trajectory is turned into joints by the batched IK and executed in pybullet by
+`evaluate`; nothing is scored on the planned poses alone. Trials are independent shards.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cbtools.lfd import evaluate as E
+from cbtools.sim import ceiling as C
+
+PHASE1 = ("gco", "gco1", "gc")
+PHASE2 = ("gcot", "gct")
+PAPER = {"gco": (113, 150), "gco1": (113, 150), "gc": (24, 150), "gcot": (82, 100), "gct": (3, 100)}
+"""The paper's counts (Tables 3.4, 3.5). Its GCO row (75.3%) is one critical orientation; with
+several it reports 98.0% (147 of 150, §3.6.4)."""
+PAPER_RATE = {"gco": 98.0, "gco1": 75.3, "gc": 16.0, "gcot": 82.0, "gct": 3.0}
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """The protocol's sizes and the knobs of its stages."""
+
+    starts: int = 50
+    """Phase 1: start points per GC on its first cross-section."""
+    new_starts: int = 10
+    """Phase 2: start points outside the GCs."""
+    new_targets: int = 10
+    """Phase 2: never-demonstrated target cells (the first of ceiling.NEW_TARGETS)."""
+    n: int = 1500
+    """Waypoints per aligned demonstration."""
+    epsilon: float = 0.002
+    """RDP tolerance of the alignment, m."""
+    refine: bool = True
+    """Phase 2: on a collision of the adapted GC, add one expert demonstration (Algorithm 4)."""
+    robot: str = "kr120"
+    """Robot description."""
+    threshold_cm3: float = 30.0
+    """Success threshold on the non-overlap volume, cm^3."""
+    processes: int = 1
+    """Worker processes for IK + execution."""
+    topic: str = "/demos/*/ee_pose"
+    """Glob of the demonstration topics in the input log."""
+
+    def __post_init__(self):
+        for name in ("starts", "new_starts", "new_targets", "n", "processes"):
+            if getattr(self, name) < (2 if name == "n" else 0 if name != "processes" else 1):
+                raise ValueError(f"{name} must be >= {2 if name == 'n' else 1 if name == 'processes' else 0}")
+        if self.new_targets > len(C.NEW_TARGETS):
+            raise ValueError(f"new_targets must be <= {len(C.NEW_TARGETS)}, got {self.new_targets}")
+
+
+@dataclass
+class Plan:
+    """One planned trial: a tile trajectory to execute in a scene."""
+
+    method: str
+    index: int
+    cell: C.CellSpec
+    trajectory: np.ndarray
+    """(L, 7) tile poses, world."""
+    start: np.ndarray
+    refined: bool = False
+
+
+@dataclass
+class ExperimentResult:
+    results: dict[str, list[E.TrialResult]] = field(default_factory=dict)
+    plans: dict[str, list[Plan]] = field(default_factory=dict)
+
+    def summary(self, method: str) -> dict:
+        return E.summarize(self.results[method])
+
+
+def target_cell_of(poses: np.ndarray) -> tuple[int, int]:
+    """The grid cell a demonstration ends in (nearest cell centre to its last pose)."""
+    last = np.asarray(poses)[-1]
+    return int(np.rint(last[0] / C.MODULE)), int(np.rint(last[1] / C.MODULE))
+
+
+def build_gcs(demos: list[np.ndarray], cfg: ExperimentConfig, names: list[str] | None = None) -> dict:
+    """Group demonstrations by the cell they end in; one aligned GC per cell."""
+    from cbtools.lfd.align import align_demos
+    from cbtools.lfd.gc import build_gc
+
+    names = names or [f"demo {i}" for i in range(len(demos))]
+    groups: dict[tuple[int, int], list[int]] = {}
+    for i, d in enumerate(demos):
+        groups.setdefault(target_cell_of(d), []).append(i)
+    gcs = {}
+    for cell, idx in sorted(groups.items()):
+        al = align_demos([demos[i] for i in idx], epsilon=cfg.epsilon, n=cfg.n, names=[names[i] for i in idx])
+        gcs[cell] = build_gc(al.aligned)
+    return gcs
+
+
+def phase2_starts(k: int, rng: np.random.Generator) -> np.ndarray:
+    """k start positions of the tile below the grid, away from every GC's start: (k, 3)."""
+    lo, hi = np.array([0.95, -0.9, C.GRID_Z - 0.62]), np.array([1.75, 0.9, C.GRID_Z - 0.48])
+    return lo + rng.random((k, 3)) * (hi - lo)
+
+
+def plan_phase1(gcs: dict, cfg: ExperimentConfig, rng: np.random.Generator) -> dict[str, list[Plan]]:
+    from cbtools.lfd.reproduce import reproduce, sample_section_point
+
+    plans = {m: [] for m in PHASE1}
+    for cell_idx, gc in gcs.items():
+        cell = C.site(cell_idx)
+        for _ in range(cfg.starts):
+            p0 = sample_section_point(gc, 0, rng)
+            for m in PHASE1:
+                traj = reproduce(gc, p0, None, m, rng=rng)
+                plans[m].append(Plan(m, len(plans[m]), cell, traj, p0))
+    return plans
+
+
+def plan_phase2(gcs: dict, cfg: ExperimentConfig, rng: np.random.Generator) -> dict[str, list[Plan]]:
+    from cbtools.lfd.collect import ExpertStyle, expert_demo
+    from cbtools.lfd.refine import boxes_array, check_collision, refine
+    from cbtools.lfd.reproduce import reproduce_detail
+
+    plans = {m: [] for m in PHASE2}
+    starts = phase2_starts(cfg.new_starts, rng)
+    demo_cells = np.array(sorted(gcs))
+    for target in C.NEW_TARGETS[: cfg.new_targets]:
+        cell = C.site(target)
+        # the nearest demonstrated cell's demonstrations, translated (Algorithm 3)
+        near = tuple(demo_cells[np.argmin(np.linalg.norm(demo_cells - np.array(target), axis=1))])
+        gc = gcs[near]
+        boxes = boxes_array(cell.boxes())
+        for p0 in starts:
+            new_demo = None
+            for m in PHASE2:
+                rep = reproduce_detail(gc, p0, cell.target_center(), m[:-1], rng=rng)
+                traj, refined = rep.trajectory, False
+                if cfg.refine and check_collision(rep.gc, boxes, traj).collides:
+                    if new_demo is None:   # one human demonstration per scene and start
+                        # refine aligns it onto the adapted GC's n phases: record at least that many
+                        style = ExpertStyle(samples=(max(2000, rep.gc.n + 200), max(6000, rep.gc.n + 2000)))
+                        new_demo = expert_demo(cell, p0, rng, style).poses
+                    traj = refine(rep.gc, boxes, new_demo, traj, method=m[:-1], epsilon=cfg.epsilon).trajectory
+                    refined = True
+                plans[m].append(Plan(m, len(plans[m]), cell, traj, p0, refined))
+    return plans
+
+
+def _execute(args) -> list[E.TrialResult]:
+    """IK (batched over the shard's trajectories) + execution of one shard of plans."""
+    plans, cfg = args
+    import torch
+
+    from cbtools.lfd.ik import IKConfig, IKSolver
+
+    torch.set_num_threads(1)
+    solver = IKSolver(IKConfig(robot=cfg.robot))
+    trials = []
+    for k in range(0, len(plans), 24):
+        chunk = plans[k:k + 24]
+        longest = max(len(p.trajectory) for p in chunk)
+        # pad with the last pose so the chunk is one batch; the padding is cut off again
+        batch = np.stack([np.vstack([p.trajectory, np.repeat(p.trajectory[-1:], longest - len(p.trajectory), 0)])
+                          for p in chunk])
+        for p, r in zip(chunk, solver.solve(C.tool_from_tile(batch))):
+            L = len(p.trajectory)
+            trials.append(E.Trial(p.method, p.index, p.cell, r.q[:L], r.reachable[:L], p.start, p.refined))
+    return E.evaluate_trials(trials, E.EvalConfig(robot=cfg.robot, threshold_cm3=cfg.threshold_cm3))
+
+
+def execute(plans: list[Plan], cfg: ExperimentConfig, progress=None) -> list[E.TrialResult]:
+    """Run plans on `cfg.processes` workers; results in plan order."""
+    shards_n = max(1, min(len(plans), cfg.processes * 3 if cfg.processes > 1 else 1))
+    shards = [plans[k::shards_n] for k in range(shards_n)]
+    out: list = [None] * len(plans)
+    if cfg.processes == 1:
+        results_iter = map(_execute, [(s, cfg) for s in shards])
+        pool = None
+    else:
+        import multiprocessing as mp
+
+        pool = mp.get_context("spawn").Pool(cfg.processes)
+        results_iter = pool.imap(_execute, [(s, cfg) for s in shards])
+    try:
+        for k, res in enumerate(results_iter):
+            for j, r in enumerate(res):
+                out[k + j * shards_n] = r
+            if progress:
+                progress(len(res))
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
+    return out
+
+
+def run_experiment(demos: list[np.ndarray], cfg: ExperimentConfig, seed: int = 0,
+                   names: list[str] | None = None, progress=None) -> ExperimentResult:
+    """The whole protocol on raw demonstrations (each (N, 7) tile poses, world)."""
+    rng = np.random.default_rng(seed)
+    gcs = build_gcs(demos, cfg, names)
+    plans = plan_phase1(gcs, cfg, rng)
+    plans.update(plan_phase2(gcs, cfg, rng))
+    flat = [p for m in PHASE1 + PHASE2 for p in plans[m]]
+    results = execute(flat, cfg, progress)
+    out = ExperimentResult(plans=plans)
+    for m in PHASE1 + PHASE2:
+        out.results[m] = [r for r in results if r.method == m]
+    return out
+
+
+def format_table(summaries: dict[str, dict]) -> str:
+    """The results in the layout of Tables 3.4 and 3.5, with the paper's rate beside ours."""
+    names = {"gco": "GCO (several critical orientations)", "gco1": "GCO (one critical orientation)",
+             "gc": "GC", "gcot": "GCOT", "gct": "GCT"}
+    lines = []
+    for title, methods in (("Table 3.4  phase 1: start on the GC, demonstrated targets", PHASE1),
+                           ("Table 3.5  phase 2: new start and target locations", PHASE2)):
+        rows = [m for m in methods if m in summaries]
+        if not rows:
+            continue
+        lines += [title, f"{'Method':38s} {'Success':>7s} {'Failure':>7s} {'Success Rate':>12s} "
+                         f"{'Paper':>6s}  failures (collision/threshold/unreachable), refined"]
+        for m in rows:
+            s = summaries[m]
+            lines.append(f"{names[m]:38s} {s['successes']:7d} {s['trials'] - s['successes']:7d} "
+                         f"{100 * s['success_rate']:11.1f}% {PAPER_RATE[m]:5.1f}%  "
+                         f"{s['collisions']}/{s['threshold']}/{s['unreachable']}, {s['refined']}")
+        lines.append("")
+    return "\n".join(lines).rstrip() + "\n"

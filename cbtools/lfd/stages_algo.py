@@ -1,0 +1,332 @@
+"""Stages `align`, `gc`, `reproduce`, `refine`: thin adapters between logs and the LfD core
+(align.py, gc.py, reproduce.py, refine.py). Imported by cbtools/lfd/stages.py.
+
+Topics: demos `/demos/<name>/ee_pose` -> `/aligned/<name>/ee_pose` (n messages each, message k
+of every demo at one log_time) -> `/gc/cylinder` (GeneralizedCylinder) -> `/trajectory/ee_pose`
+(+ `/trajectory/gc`, the GC it was sampled in, and `/trajectory/info`) -> refine:
+`/trajectory/ee_pose`, `/refine/gc`, `/refine/result`.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cbtools.errors import BadInput
+from cbtools.lfd import gc_msg as G
+from cbtools.log import LogReader, read_frame
+from cbtools.stage import StageContext, stage
+
+POSE_COLS = ["pose_position_x", "pose_position_y", "pose_position_z", "pose_orientation_x",
+             "pose_orientation_y", "pose_orientation_z", "pose_orientation_w"]
+
+
+@dataclass
+class Demos:
+    names: list[str]
+    sources: list[str]
+    """'file: topic' per demo, for error messages."""
+    poses: list[np.ndarray]
+    times: list[np.ndarray]
+    frame_id: str
+
+
+def _vec(value, n: int, name: str):
+    if value is None:
+        return None
+    if isinstance(value, str):
+        from cbtools.cli_util import parse_vector
+        return parse_vector(value, n, f"--{name.replace('_', '-')}")
+    v = tuple(float(x) for x in value)
+    if len(v) != n or not np.isfinite(v).all():
+        raise BadInput(f"--{name.replace('_', '-')}: expected {n} finite numbers, got {list(value)}")
+    return v
+
+
+def load_demos(paths: list[Path], pattern: str, what: str = "demonstration",
+               min_count: int = 2) -> Demos:
+    """PoseStamped channels matching ``pattern`` in every file; a file with no match but a
+    single PoseStamped channel is one demo named after the file."""
+    names, sources, poses, times, frames = [], [], [], [], {}
+    for path in paths:
+        with LogReader(path) as r:
+            chans = [c for c in r.channels() if c.schema == G.POSE_TYPE]
+            hits = [c.topic for c in chans if c.topic in set(r.topics(pattern))]
+            if not hits and len(chans) == 1:
+                hits, single = [chans[0].topic], True
+            else:
+                single = False
+        for topic in hits:
+            df = read_frame(path, topic)
+            parts = topic.strip("/").split("/")
+            name = Path(path).stem if single else (parts[1] if len(parts) == 3 else "_".join(parts))
+            if name in names:
+                name = f"{Path(path).stem}_{name}"
+            src = f"{path}: topic '{topic}'"
+            fids = df["header_frame_id"].unique().to_list()
+            if len(fids) > 1:
+                raise BadInput(f"{src}: header.frame_id changes within the {what} ({', '.join(fids)})")
+            frames[src] = fids[0] if fids else ""
+            names.append(name)
+            sources.append(src)
+            poses.append(df.select(POSE_COLS).to_numpy().astype(float))
+            times.append(df["log_time"].to_numpy().astype(np.int64))
+    if len(poses) < min_count:
+        found = ", ".join(sources) or "none"
+        raise BadInput(f"{', '.join(map(str, paths))}: need at least {min_count} {what}(s) "
+                       f"(PoseStamped topics matching '{pattern}'), found {len(poses)}: {found}")
+    first_src, first = next(iter(frames.items()))
+    for src, fid in frames.items():
+        if fid != first:
+            raise BadInput(f"{what}s are in different frames: {first_src} has header.frame_id "
+                           f"'{first}', {src} has '{fid}'; expected one frame")
+    return Demos(names, sources, poses, times, first)
+
+
+# -------------------------------------------------------------------------------- align
+@dataclass(frozen=True)
+class AlignConfig:
+    topic: str = G.DEMO_TOPICS
+    """Glob of the demonstration topics (geometry_msgs/PoseStamped)."""
+    epsilon: float = 0.002
+    """RDP tolerance (m) in the [x, y, z, rot_scale * q] feature space."""
+    n: int = 1500
+    """Points per aligned demonstration."""
+    rot_scale: float = 0.5
+    """Metres one unit of quaternion distance counts as in RDP and DTW (0: position only)."""
+    window: float = 0.25
+    """DTW Sakoe-Chiba window as a fraction of n (0: none)."""
+    smooth: int = 5
+    """Moving-average width (samples) applied to the DTW index map."""
+
+    def __post_init__(self):
+        if self.n < 2:
+            raise ValueError(f"n must be >= 2, got {self.n}")
+        if self.epsilon < 0 or self.rot_scale < 0 or not 0 <= self.window <= 1:
+            raise ValueError("epsilon and rot_scale must be >= 0 and window in [0, 1]")
+
+
+@stage("align", config=AlignConfig, version="1")
+def align_stage(ctx: StageContext, cfg: AlignConfig) -> dict:
+    from cbtools.lfd.align import align_demos
+
+    d = load_demos(ctx.inputs, cfg.topic)
+    try:
+        res = align_demos(d.poses, cfg.epsilon, cfg.n, rot_scale=cfg.rot_scale, window=cfg.window,
+                          smooth=cfg.smooth, names=d.sources)
+    except ValueError as e:
+        raise BadInput(str(e)) from None
+    t_ref = d.times[res.reference]
+    period = max(1, int(round((int(t_ref[-1]) - int(t_ref[0])) / (cfg.n - 1))))
+    t = int(t_ref[0]) + period * np.arange(cfg.n, dtype=np.int64)
+    with ctx.writer() as w:
+        for k in range(cfg.n):  # time order: message k of every demo at one log_time
+            for name, demo in zip(d.names, res.aligned):
+                w.write(G.aligned_topic(name), G.POSE_TYPE, G.pose_msg(demo[k], d.frame_id, t[k]),
+                        log_time_ns=int(t[k]))
+    return {"demos": len(d.names), "n": cfg.n, "reference": d.names[res.reference],
+            "key_points": int(sum(len(k) for k in res.keypoints))}
+
+
+# -------------------------------------------------------------------------------- gc
+@dataclass(frozen=True)
+class GCConfig:
+    topic: str = G.ALIGNED_TOPICS
+    """Glob of the aligned demonstration topics."""
+    n_angles: int = 64
+    """Boundary samples per cross-section."""
+    section_window: int = 10
+    """Half window (samples) where each demo's crossing of a cross-section is sought."""
+    orientation_window: int = 7
+    """Half window (samples) of the quaternion average (Eq 3.19) at each cross-section."""
+    object_size: tuple[float, float, float] = (0.595, 0.595, 0.01)
+    """Carried object's bounding box (m): half its diagonal sets the critical zone (§3.5.3)."""
+    plane_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    """Object axis that is the installation plane's normal when installed."""
+    curve_samples: int = 64
+    """Samples of each closed cross-section spline."""
+
+    def __post_init__(self):
+        object.__setattr__(self, "object_size", _vec(self.object_size, 3, "object_size"))
+        object.__setattr__(self, "plane_axis", _vec(self.plane_axis, 3, "plane_axis"))
+
+
+@stage("gc", config=GCConfig, version="1")
+def gc_stage(ctx: StageContext, cfg: GCConfig) -> dict:
+    from cbtools.lfd.gc import GCParams, build_gc
+
+    d = load_demos(ctx.inputs, cfg.topic, "aligned demonstration")
+    counts = {len(p) for p in d.poses}
+    if len(counts) > 1 or any(not np.array_equal(t, d.times[0]) for t in d.times):
+        raise BadInput(f"{', '.join(d.sources)}: not aligned (sample counts "
+                       f"{sorted(counts)} or log_times differ); run `cbtools align` first")
+    try:
+        params = GCParams(n_angles=cfg.n_angles, section_window=cfg.section_window,
+                          orientation_window=cfg.orientation_window, object_size=cfg.object_size,
+                          plane_axis=cfg.plane_axis, curve_samples=cfg.curve_samples)
+        from cbtools.lfd.align import validate_demo
+        for p, s in zip(d.poses, d.sources):
+            validate_demo(p, s, 2)
+        gc = build_gc(np.stack(d.poses), params)
+    except ValueError as e:
+        raise BadInput(str(e)) from None
+    t = d.times[0]
+    period = int(np.median(np.diff(t))) if len(t) > 1 else 0
+    with ctx.writer() as w:
+        w.write(G.GC_TOPIC, G.GC_TYPE, G.gc_to_msg(gc, d.frame_id, int(t[0]), period, d.names),
+                log_time_ns=int(t[0]))
+    return {"demos": len(d.names), "sections": gc.n, "insertion_index": gc.insertion_index,
+            "critical": int(len(gc.critical_indices)),
+            "min_area_cm2": float(gc.areas[gc.insertion_index] * 1e4)}
+
+
+def read_gc(path: Path, topic: str = G.GC_TOPIC):
+    with LogReader(path) as r:
+        if topic not in r.topics():
+            alt = [c.topic for c in r.channels() if c.schema == G.GC_TYPE]
+            if not alt:
+                r.require(topic, G.GC_TYPE)
+            topic = alt[0]
+        r.require(topic, G.GC_TYPE)
+        msg = next(iter(r.messages(topic))).msg
+    return G.gc_from_msg(msg)
+
+
+# -------------------------------------------------------------------------------- reproduce
+@dataclass(frozen=True)
+class ReproduceConfig:
+    start: tuple[float, float, float] | None = None
+    """Start x, y, z (m, GC frame); none: a random point of the first cross-section (--seed)."""
+    target: tuple[float, float, float] | None = None
+    """Target x, y, z (m); given, the demos are translated to end there (Algorithm 3)."""
+    method: str = "gco"
+    """gc (no orientation constraint), gco1 (insertion point only), gco (all critical)."""
+    eta_outside: float = 0.5
+    """Similarity ratio used when the start is outside the GC (cases 2 and 3)."""
+    coplanar_tol: float = 0.01
+    """Distance (m) within which a start outside the GC counts as on its first plane."""
+    converge: bool = True
+    """Let eta fall to 0 after the insertion point, ending on the target."""
+
+    def __post_init__(self):
+        object.__setattr__(self, "start", _vec(self.start, 3, "start"))
+        object.__setattr__(self, "target", _vec(self.target, 3, "target"))
+        if self.method not in ("gc", "gco1", "gco"):
+            raise ValueError(f"method must be gc, gco1 or gco, got {self.method!r}")
+
+
+def write_trajectory(w, traj: np.ndarray, frame_id: str, t0: int, period: int) -> None:
+    for k, row in enumerate(traj):
+        t = t0 + k * max(period, 1)
+        w.write(G.TRAJECTORY_TOPIC, G.POSE_TYPE, G.pose_msg(row, frame_id, t), log_time_ns=t)
+
+
+@stage("reproduce", config=ReproduceConfig, version="1")
+def reproduce_stage(ctx: StageContext, cfg: ReproduceConfig) -> dict:
+    from cbtools.lfd.reproduce import reproduce_detail, sample_section_point
+
+    if len(ctx.inputs) != 1:
+        raise BadInput(f"reproduce takes one GC log, got {len(ctx.inputs)}")
+    gc, info = read_gc(ctx.inputs[0])
+    rng = np.random.default_rng(ctx.seed)
+    start = cfg.start if cfg.start is not None else sample_section_point(gc, 0, rng)
+    try:
+        r = reproduce_detail(gc, start, cfg.target, cfg.method, rng, eta_outside=cfg.eta_outside,
+                             coplanar_tol=cfg.coplanar_tol, converge=cfg.converge)
+    except ValueError as e:
+        raise BadInput(f"{ctx.inputs[0]}: {e}") from None
+    t0, period = info["stamp_ns"], info["sample_period_ns"]
+    summary = {"case": r.case, "method": cfg.method, "waypoints": len(r.trajectory),
+               "start_index": r.start_index, "eta": r.eta, "theta": r.theta,
+               "start": [float(v) for v in start]}
+    with ctx.writer() as w:
+        write_trajectory(w, r.trajectory, info["frame_id"], t0, period)
+        w.write(G.TRAJECTORY_GC_TOPIC, G.GC_TYPE,
+                G.gc_to_msg(r.gc, info["frame_id"], t0, period, info["demo_names"]), log_time_ns=t0)
+        w.write(G.TRAJECTORY_INFO_TOPIC, G.STRING_TYPE, {"data": json.dumps(summary)}, log_time_ns=t0)
+    return summary
+
+
+# -------------------------------------------------------------------------------- refine
+@dataclass(frozen=True)
+class RefineConfig:
+    cell: tuple[int, int] | None = None
+    """Target cell ix, iy of the experiment's ceiling (cbtools.sim.ceiling.site)."""
+    cell_file: str = ""
+    """JSON scene instead: a CellSpec dict (target, obstacles, ...) or a list of {lo, hi} boxes."""
+    demo_topic: str = G.DEMO_TOPICS
+    """Topic glob of the new demonstration in the second input log (if given)."""
+    method: str = "gco"
+    """Orientation constraint of the refined trajectory: gc, gco1 or gco."""
+    epsilon: float = 0.002
+    """RDP tolerance (m) for the new demonstration."""
+    margin: float = 0.0
+    """Boxes grown by this much (m) in the collision check."""
+
+    def __post_init__(self):
+        if self.cell is not None:
+            c = _vec(self.cell, 2, "cell")
+            object.__setattr__(self, "cell", (int(c[0]), int(c[1])))
+        if self.cell is None and not self.cell_file:
+            raise ValueError("give the scene: --cell IX,IY or --cell-file scene.json")
+        if self.method not in ("gc", "gco1", "gco"):
+            raise ValueError(f"method must be gc, gco1 or gco, got {self.method!r}")
+
+
+def _scene(cfg: RefineConfig):
+    """(boxes (K, 2, 3), CellSpec or None)."""
+    from cbtools.lfd.refine import boxes_array
+    from cbtools.sim import ceiling as C
+
+    if cfg.cell_file:
+        try:
+            data = json.loads(Path(cfg.cell_file).read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise BadInput(f"--cell-file {cfg.cell_file}: {e}") from None
+        if isinstance(data, list):
+            return boxes_array([[b["lo"], b["hi"]] for b in data]), None
+        cell = C.CellSpec.from_dict(data)
+    else:
+        cell = C.site(cfg.cell)
+    return boxes_array(cell.boxes()), cell
+
+
+@stage("refine", config=RefineConfig, version="1")
+def refine_stage(ctx: StageContext, cfg: RefineConfig) -> dict:
+    from cbtools.lfd.refine import check_collision, refine
+
+    if not 1 <= len(ctx.inputs) <= 2:
+        raise BadInput(f"refine takes a trajectory log and optionally a demonstration log, got {len(ctx.inputs)}")
+    gc, info = read_gc(ctx.inputs[0], G.TRAJECTORY_GC_TOPIC)
+    traj = read_frame(ctx.inputs[0], G.TRAJECTORY_TOPIC).select(POSE_COLS).to_numpy().astype(float)
+    boxes, cell = _scene(cfg)
+    new_demo = None
+    if check_collision(gc, boxes, traj, margin=cfg.margin).collides:
+        if len(ctx.inputs) == 2:
+            new_demo = load_demos([ctx.inputs[1]], cfg.demo_topic, min_count=1).poses[0]
+        elif cell is not None:
+            from cbtools.lfd.collect import expert_demo
+            new_demo = expert_demo(cell, traj[0, :3], np.random.default_rng(ctx.seed)).poses
+        else:
+            raise BadInput("the trajectory collides: give a new demonstration log as the second input")
+    try:
+        r = refine(gc, boxes, new_demo, traj, method=cfg.method, epsilon=cfg.epsilon, margin=cfg.margin)
+    except ValueError as e:
+        raise BadInput(str(e)) from None
+    t0, period = info["stamp_ns"], info["sample_period_ns"]
+    result = {"refined": r.refined, "rho": None if np.isnan(r.rho) else r.rho,
+              "collides_before": r.before.collides, "collides_after": r.after.collides,
+              "before": r.before.__dict__, "after": r.after.__dict__, "waypoints": len(r.trajectory)}
+    with ctx.writer() as w:
+        write_trajectory(w, r.trajectory, info["frame_id"], t0, period)
+        names = info["demo_names"] + (["refinement"] if r.refined else [])
+        w.write(G.REFINE_GC_TOPIC, G.GC_TYPE, G.gc_to_msg(r.gc, info["frame_id"], t0, period, names),
+                log_time_ns=t0)
+        w.write(G.REFINE_INFO_TOPIC, G.STRING_TYPE, {"data": json.dumps(result)}, log_time_ns=t0)
+    return {k: result[k] for k in ("refined", "rho", "collides_before", "collides_after")}
+
+
+__all__ = ["AlignConfig", "GCConfig", "ReproduceConfig", "RefineConfig", "load_demos", "read_gc"]

@@ -1,0 +1,347 @@
+"""Stages of the simulated LfD cell: collect-demos, ik, evaluate, lfd-experiment.
+
+Adapters only: logs -> arrays -> the pure functions of collect / ik / evaluate / experiment
+-> one output log. Topic names live in `cbtools.lfd.sim_names`.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from cbtools.errors import BadInput, CheckFailed
+from cbtools.lfd import sim_names as N
+from cbtools.lfd.experiment import ExperimentConfig
+from cbtools.log import LogReader, read_frame, stamp
+from cbtools.sim import ceiling as C
+from cbtools.stage import StageContext, stage
+
+
+def parse_cells(text: str, flag: str = "--targets") -> tuple[tuple[int, int], ...]:
+    """'2,-1;2,0' -> ((2, -1), (2, 0))."""
+    cells = []
+    for part in [p for p in re.split(r"[;\s]+", text.strip()) if p]:
+        try:
+            ix, iy = (int(v) for v in part.split(","))
+        except ValueError:
+            raise BadInput(f"{flag} '{text}': expected cells as IX,IY separated by ';'") from None
+        cells.append((ix, iy))
+    if not cells:
+        raise BadInput(f"{flag} '{text}': no cell given")
+    return tuple(cells)
+
+
+def _scene(target, ducts: bool) -> C.CellSpec:
+    try:
+        return C.site(target) if ducts else C.CellSpec(target=tuple(target))
+    except ValueError as exc:
+        raise BadInput(f"--target: {exc}") from None
+
+
+def pose_msg(t_ns: int, p: np.ndarray) -> dict:
+    return {"header": {"stamp": stamp(int(t_ns)), "frame_id": N.WORLD_FRAME},
+            "pose": {"position": dict(zip("xyz", map(float, p[:3]))),
+                     "orientation": dict(zip("xyzw", map(float, p[3:7])))}}
+
+
+def read_poses(path, topic: str) -> tuple[np.ndarray, np.ndarray, str]:
+    """(t_ns (N,), poses (N, 7), frame_id) of a PoseStamped topic."""
+    df = read_frame(path, topic)
+    cols = [f"pose_position_{a}" for a in "xyz"] + [f"pose_orientation_{a}" for a in "xyzw"]
+    frames = df["header_frame_id"].unique().to_list()
+    return df["log_time"].to_numpy().astype(np.int64), df.select(cols).to_numpy().astype(float), ",".join(frames)
+
+
+def pose_topics(path, pattern: str) -> list[str]:
+    with LogReader(path) as r:
+        return [t for t in r.topics(pattern) if r.require(t).schema == N.POSE_TYPE]
+
+
+# -- collect-demos ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class CollectConfig:
+    targets: str = ";".join(f"{a},{b}" for a, b in C.DEMO_TARGETS)
+    """Target cells IX,IY separated by ';' (cell centre = 0.6 m x index)."""
+    per_target: int = 4
+    """Demonstrations per target cell."""
+    pos_noise_mm: float = 3.0
+    """Std of the expert's smooth positional tremor, mm."""
+    rot_noise_deg: float = 1.5
+    """Std of the expert's smooth orientation tremor, deg."""
+    samples_min: int = 2000
+    """Fewest samples recorded in one demonstration."""
+    samples_max: int = 6000
+    """Most samples recorded in one demonstration."""
+    ducts: bool = True
+    """Place the site's ducts in the plenum."""
+    start: str = ""
+    """X,Y,Z tile start (m, world) for every demonstration; empty: near each cell's nominal start."""
+
+    def __post_init__(self):
+        parse_cells(self.targets)
+        if self.per_target < 1:
+            raise ValueError(f"per_target must be >= 1, got {self.per_target}")
+        if not 2 <= self.samples_min <= self.samples_max:
+            raise ValueError(f"samples_min/samples_max must satisfy 2 <= min <= max, got "
+                             f"{self.samples_min}/{self.samples_max}")
+
+
+@stage("collect-demos", config=CollectConfig, version="1", inputs="none")
+def collect_stage(ctx: StageContext, cfg: CollectConfig) -> dict:
+    from cbtools.cli_util import parse_vector
+    from cbtools.lfd.collect import ExpertStyle, expert_demo, nominal_start
+
+    style = ExpertStyle(pos_noise_m=cfg.pos_noise_mm / 1000, rot_noise_deg=cfg.rot_noise_deg,
+                        samples=(cfg.samples_min, cfg.samples_max))
+    start = np.array(parse_vector(cfg.start, 3, "--start")) if cfg.start else None
+    rng = np.random.default_rng(ctx.seed if ctx.seed is not None else 0)
+    demos, t0 = [], 0
+    for target in parse_cells(cfg.targets):
+        cell = _scene(target, cfg.ducts)
+        for k in range(cfg.per_target):
+            s = start if start is not None else nominal_start(cell) + rng.normal(0.0, style.start_spread_m, 3)
+            name = f"cell{target[0]}_{target[1]}_{k}".replace("-", "m")
+            d = expert_demo(cell, s, rng, style, name=name, t0_ns=t0)
+            demos.append(d)
+            t0 = int(d.t_ns[-1]) + 5_000_000_000
+    with ctx.writer() as w:
+        for d in ctx.progress(demos, description="writing demonstrations"):
+            topic = N.DEMO_TOPIC.format(name=d.name)
+            for tn, p in zip(d.t_ns, d.poses):
+                w.write(topic, N.POSE_TYPE, pose_msg(tn, p), log_time_ns=int(tn))
+        w.metadata(N.SCENE_RECORD, {d.name: json.dumps(_scene(d.target, cfg.ducts).to_dict()) for d in demos})
+    counts = [len(d.t_ns) for d in demos]
+    return {"demos": len(demos), "samples": f"{min(counts)}-{max(counts)}"}
+
+
+# -- ik ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class IKStageConfig:
+    robot: str = "kr120"
+    """Robot description (kr120, kr120_e1, kr5)."""
+    topic: str = N.TRAJECTORY_TOPIC
+    """Glob of the PoseStamped trajectories; each gives <prefix>/joint_states."""
+    frame: str = "tile"
+    """What the poses are: 'tile' (the carried tile's centre) or 'tool0' (the flange)."""
+    pos_tol_mm: float = 0.5
+    """Largest position error of a reachable waypoint, mm."""
+    rot_tol_deg: float = 0.1
+    """Largest orientation error of a reachable waypoint, deg."""
+    velocity_scale: float = 0.8
+    """Fraction of each joint's maximum velocity the retimed trajectory may use."""
+
+    def __post_init__(self):
+        from cbtools.sim.robots import urdf_path
+
+        urdf_path(self.robot)
+        if self.frame not in ("tile", "tool0"):
+            raise ValueError(f"frame must be 'tile' or 'tool0', got '{self.frame}'")
+        if not 0 < self.velocity_scale <= 1:
+            raise ValueError(f"velocity_scale must be in (0, 1], got {self.velocity_scale}")
+
+
+@stage("ik", config=IKStageConfig, version="1")
+def ik_stage(ctx: StageContext, cfg: IKStageConfig) -> dict:
+    from cbtools.lfd.ik import IKConfig, IKSolver, retime
+
+    jobs = [(p, t) for p in ctx.inputs for t in pose_topics(p, cfg.topic)]
+    if not jobs:
+        raise BadInput(f"{', '.join(map(str, ctx.inputs))}: no PoseStamped topic matches '{cfg.topic}'")
+    solver = IKSolver(IKConfig(robot=cfg.robot, pos_tol=cfg.pos_tol_mm / 1000, rot_tol_deg=cfg.rot_tol_deg))
+    total = bad = 0
+    methods = set()
+    for path, _ in jobs:
+        with LogReader(path) as r:
+            m = ((r.provenance() or {}).get("params") or {}).get("method")
+            if m:
+                methods.add(str(m))
+    with ctx.writer() as w:
+        if methods:   # carried on, so that evaluate can label the trials
+            w.metadata(N.TRAJECTORY_RECORD, {"method": ",".join(sorted(methods))})
+        for path, topic in ctx.progress(jobs, description="ik"):
+            t_ns, poses, _ = read_poses(path, topic)
+            if not np.isfinite(poses).all():
+                raise BadInput(f"{path}: {topic} has NaN or infinite poses")
+            tool = C.tool_from_tile(poses) if cfg.frame == "tile" else poses
+            res = solver.solve(tool)
+            times = t_ns[0] + np.round(retime(res.q, solver.vmax, cfg.velocity_scale) * 1e9).astype(np.int64)
+            vel = np.gradient(res.q, times / 1e9, axis=0) if len(times) > 1 else np.zeros_like(res.q)
+            out = N.sibling(topic, N.JOINTS_SUFFIX)
+            for k, tn in enumerate(times):
+                w.write(out, N.JOINT_TYPE, {"header": {"stamp": stamp(int(tn)), "frame_id": ""},
+                                            "name": res.joint_names, "position": res.q[k],
+                                            "velocity": vel[k], "effort": []}, log_time_ns=int(tn))
+            for k in res.unreachable_indices:
+                w.write(N.sibling(topic, N.UNREACHABLE_SUFFIX), N.STRING_TYPE,
+                        {"data": f"waypoint {k}: position error {1000 * res.pos_err[k]:.1f} mm, "
+                                 f"orientation error {res.rot_err_deg[k]:.2f} deg"}, log_time_ns=int(times[k]))
+            total += len(times)
+            bad += len(res.unreachable_indices)
+    return {"trajectories": len(jobs), "waypoints": total, "unreachable": bad}
+
+
+# -- evaluate ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class EvaluateStageConfig:
+    method: str = ""
+    """Label of the trials (gc, gco1, gco, gct, gcot); empty: the reproduce stage's --method."""
+    target: str = ""
+    """Target cell IX,IY; empty: the cell the trajectory ends over."""
+    topic: str = N.JOINTS_GLOB
+    """Glob of the JointState trajectories; each is one trial."""
+    robot: str = "kr120"
+    """Robot description the joints belong to."""
+    ducts: bool = True
+    """The scene has the site's ducts."""
+    threshold_cm3: float = 30.0
+    """Largest non-overlap volume of a success, cm^3."""
+    min_success: float = -1.0
+    """Fail (exit 1) when the success rate is below this percentage; < 0: no check."""
+    processes: int = 1
+    """Worker processes."""
+
+    def __post_init__(self):
+        if self.target:
+            parse_cells(self.target, "--target")
+        if self.threshold_cm3 <= 0:
+            raise ValueError(f"threshold_cm3 must be > 0, got {self.threshold_cm3}")
+
+
+def _joint_trials(path, topic, cfg: EvaluateStageConfig, joint_names: list[str]):
+    """(q (N, dof), reachable (N,) bool, provenance) of one JointState trajectory; the ik
+    stage's <prefix>/ik_unreachable messages mark their waypoints (same log_time)."""
+    df = read_frame(path, topic)
+    if len(df) == 0:
+        raise BadInput(f"{path}: {topic} has no messages")
+    names = list(df["name"][0])
+    if names != joint_names:
+        raise BadInput(f"{path}: {topic} has joints {names}; robot {cfg.robot} has {joint_names}")
+    q = np.array([np.asarray(v, float) for v in df["position"].to_list()])
+    times = df["log_time"].to_numpy()
+    reach = np.ones(len(q), bool)
+    with LogReader(path) as r:
+        unreach = N.sibling(topic, N.UNREACHABLE_SUFFIX)
+        if unreach in r.topics():
+            bad_t = np.array([m.log_time_ns for m in r.messages(unreach)])
+            reach[np.isin(times, bad_t)] = False
+        prov = dict(r.provenance() or {})
+        prov.setdefault("params", {})
+        carried = r.metadata().get(N.TRAJECTORY_RECORD, {}).get("method")
+        if carried and not prov["params"].get("method"):
+            prov["params"] = {**prov["params"], "method": carried}
+    return q, reach, prov
+
+
+@stage("evaluate", config=EvaluateStageConfig, version="1")
+def evaluate_stage(ctx: StageContext, cfg: EvaluateStageConfig) -> dict:
+    from cbtools.lfd import evaluate as E
+    from cbtools.lfd.ik import IKConfig, IKSolver
+    from cbtools.sim.robots import joint_names
+
+    names = joint_names(cfg.robot)
+    jobs = []
+    for p in ctx.inputs:
+        with LogReader(p) as r:
+            jobs += [(p, t) for t in r.topics(cfg.topic) if r.require(t).schema == N.JOINT_TYPE]
+    if not jobs:
+        raise BadInput(f"{', '.join(map(str, ctx.inputs))}: no JointState topic matches '{cfg.topic}'")
+    fk = IKSolver(IKConfig(robot=cfg.robot))
+    trials, methods = [], []
+    for k, (path, topic) in enumerate(jobs):
+        q, reach, prov = _joint_trials(path, topic, cfg, names)
+        method = cfg.method or str(prov.get("params", {}).get("method", "") or "trial")
+        end = C.tile_from_tool(fk.fk(q[-1:]))[0]
+        target = parse_cells(cfg.target, "--target")[0] if cfg.target else _nearest_cell(end)
+        trials.append(E.Trial(method, sum(m == method for m in methods), _scene(target, cfg.ducts), q, reach))
+        methods.append(method)
+    ecfg = E.EvalConfig(robot=cfg.robot, threshold_cm3=cfg.threshold_cm3, processes=cfg.processes)
+    results = E.evaluate_trials(trials, ecfg)
+    return write_results(ctx, {m: [r for r in results if r.method == m] for m in dict.fromkeys(methods)},
+                         cfg.min_success)
+
+
+def _nearest_cell(pose: np.ndarray) -> tuple[int, int]:
+    return int(np.rint(pose[0] / C.MODULE)), int(np.rint(pose[1] / C.MODULE))
+
+
+def write_results(ctx: StageContext, by_method: dict, min_success: float = -1.0, phase: dict | None = None,
+                  table: str = "", paths: dict | None = None) -> dict:
+    """TrialResult per trial + TrialSummary per method (+ the table, + a few trial paths)."""
+    from cbtools.lfd import evaluate as E
+
+    figures, t = {}, 0
+    with ctx.writer() as w:
+        for method, results in by_method.items():
+            for r in results:
+                t += 1_000_000_000
+                w.write(N.TRIAL_TOPIC.format(method=method), N.TRIAL_TYPE, r.to_msg(stamp(t)), log_time_ns=t)
+            s = E.summarize(results)
+            t += 1_000_000_000
+            w.write(N.SUMMARY_TOPIC.format(method=method), N.SUMMARY_TYPE,
+                    {"header": {"stamp": stamp(t), "frame_id": N.WORLD_FRAME}, "method": method,
+                     "phase": (phase or {}).get(method, ""), **{f: s[f] for f in _SUMMARY_FIELDS}},
+                    log_time_ns=t)
+            figures[f"{method}_success_%"] = round(100 * s["success_rate"], 1)
+            if s["refined"]:
+                figures[f"{method}_refined"] = s["refined"]
+        for (method, index), traj in (paths or {}).items():
+            topic = N.TRIAL_PATH_TOPIC.format(method=method, index=index)
+            for k, p in enumerate(traj):
+                w.write(topic, N.POSE_TYPE, pose_msg(t + k * 10_000_000, p), log_time_ns=t + k * 10_000_000)
+        if table:
+            w.write(N.TABLE_TOPIC, N.STRING_TYPE, {"data": table}, log_time_ns=t + 1)
+    low = {m: v for m, v in figures.items() if m.endswith("_success_%") and 0 <= min_success and v < min_success}
+    if low:
+        raise CheckFailed(", ".join(f"{m[:-10]} success {v:.1f}% is below --min-success {min_success:g}%"
+                                    for m, v in low.items()))
+    return figures
+
+
+_SUMMARY_FIELDS = ("trials", "successes", "success_rate", "collisions", "threshold", "unreachable", "refined",
+                   "mean_non_overlap_cm3")
+
+
+# -- lfd-experiment ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ExperimentStageConfig(ExperimentConfig):
+    min_success: float = -1.0
+    """Fail (exit 1) when any GCO/GCOT success rate is below this percentage; < 0: no check."""
+    save_paths: int = 2
+    """Tile paths of the first trials of each method written to the log (for the view)."""
+
+
+@stage("lfd-experiment", config=ExperimentStageConfig, version="1")
+def experiment_stage(ctx: StageContext, cfg: ExperimentStageConfig) -> dict:
+    import sys
+
+    from cbtools.lfd import experiment as X
+
+    demos, names = [], []
+    for p in ctx.inputs:
+        for t in pose_topics(p, cfg.topic):
+            _, poses, _ = read_poses(p, t)
+            demos.append(poses)
+            names.append(f"{p.name}:{t}")
+    if len(demos) < 2:
+        raise BadInput(f"{', '.join(map(str, ctx.inputs))}: need at least two demonstrations on "
+                       f"'{cfg.topic}', found {len(demos)}")
+    xcfg = ExperimentConfig(**{f.name: getattr(cfg, f.name) for f in fields(ExperimentConfig)})
+    try:
+        res = X.run_experiment(demos, xcfg, seed=ctx.seed if ctx.seed is not None else 0, names=names)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+    summaries = {m: res.summary(m) for m in res.results}
+    table = X.format_table(summaries)
+    print(table, file=sys.stdout, flush=True)
+    phase = {m: "phase1" for m in X.PHASE1} | {m: "phase2" for m in X.PHASE2}
+    paths = {(m, p.index): p.trajectory for m, plans in res.plans.items() for p in plans[: cfg.save_paths]}
+    targets = {m: cfg.min_success for m in ("gco", "gcot")}
+    figures = write_results(ctx, res.results, -1.0, phase, table, paths)
+    low = [f"{m} success {figures[f'{m}_success_%']:.1f}% is below --min-success {v:g}%"
+           for m, v in targets.items() if v >= 0 and f"{m}_success_%" in figures and figures[f"{m}_success_%"] < v]
+    if low:
+        raise CheckFailed("; ".join(low))
+    return figures

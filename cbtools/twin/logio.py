@@ -1,0 +1,129 @@
+"""Adapter between twin recordings / analyses and MCAP logs (all access via cbtools.log)."""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cbtools.errors import BadInput
+from cbtools.log import LogReader, read_frame, stamp
+from cbtools.twin import constants as C
+from cbtools.twin.analysis import Stream
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+
+
+def _joint_state(t_ns: int, names, q) -> dict:
+    return {"header": {"stamp": stamp(t_ns), "frame_id": C.FRAME_WORLD}, "name": list(names),
+            "position": np.asarray(q, float)}
+
+
+def _tf(t_ns: int, child: str, T: np.ndarray, quat) -> dict:
+    x, y, z, w = quat
+    return {"transforms": [{"header": {"stamp": stamp(t_ns), "frame_id": C.FRAME_WORLD}, "child_frame_id": child,
+                            "transform": {"translation": {"x": T[0, 3], "y": T[1, 3], "z": T[2, 3]},
+                                          "rotation": {"x": x, "y": y, "z": z, "w": w}}}]}
+
+
+def write_recording(w, rec, cfg, ch, mono0_ns: int, wall0_ns: int) -> None:
+    """All topics of a run; monotonic times are shifted onto the log clock (wall at start)."""
+    off = wall0_ns - mono0_ns
+    slots = ch.slots
+    names = ch.names
+    tr = cfg.transport
+    for t, q in zip(rec.virtual_t, rec.virtual_q):
+        w.write(C.TOPIC_VIRTUAL, JOINT_STATE, _joint_state(t + off, names, q[slots]), t + off)
+    for t, q in zip(rec.command_t, rec.command_q):
+        w.write(C.TOPIC_COMMAND, JOINT_STATE, _joint_state(t + off, names, q[slots]), t + off)
+    for t, q in zip(rec.physical_t, rec.physical_q):
+        w.write(C.TOPIC_PHYSICAL, JOINT_STATE, _joint_state(t + off, names, q[slots]), t + off)
+    # end-effector TF for both arms (virtual at its rate, physical at its rate)
+    for frame, ts, qs in ((C.FRAME_VIRTUAL_EE, rec.virtual_t, rec.virtual_q),
+                          (C.FRAME_PHYSICAL_EE, rec.physical_t, rec.physical_q)):
+        if len(ts):
+            from scipy.spatial.transform import Rotation
+
+            Ts = ch.fk(qs)
+            quats = Rotation.from_matrix(Ts[:, :3, :3]).as_quat()
+            for t, T, qt in zip(ts, Ts, quats):
+                w.write(C.TOPIC_TF, "tf2_msgs/msg/TFMessage", _tf(t + off, frame, T, qt), t + off)
+    rows = [(d, r) for d, a in rec.latency.items() for r in a]
+    rows.sort(key=lambda x: x[1][2])
+    for d, (seq, sent, recv) in rows:
+        w.write(C.TOPIC_LATENCY, "cbtools_msgs/msg/LatencySample",
+                {"header": {"stamp": stamp(recv + off), "frame_id": tr}, "seq": int(seq),
+                 "sent_ns": int(sent + off), "received_ns": int(recv + off), "direction": d}, int(recv + off))
+    for e in rec.pca_events:
+        w.write(C.TOPIC_PCA, "cbtools_msgs/msg/PcaEvent",
+                {"header": {"stamp": stamp(e.t_ns + off), "frame_id": C.FRAME_WORLD}, "event": e.event,
+                 "step": e.step, "joint": C.FRAME_JOINTS[e.joint] if e.joint >= 0 else "", "diff": e.diff,
+                 "threshold": e.threshold, "duration_ns": e.duration_ns}, e.t_ns + off)
+    end = int((rec.virtual_t[-1] if len(rec.virtual_t) else mono0_ns) + off)
+    for t, text in rec.faults:
+        tt = int(t + off) if t else end
+        w.write(C.TOPIC_FAULTS, "std_msgs/msg/String", {"data": text}, tt)
+    s = rec.stats
+    n_rx = len(rec.latency.get(C.DIR_COMMAND, ())) if C.DIR_COMMAND in rec.latency else -1
+    w.write(C.TOPIC_STATS, "cbtools_msgs/msg/TwinStats",
+            {"header": {"stamp": stamp(end), "frame_id": tr}, "transport": tr, "peer": cfg.peer,
+             "commands_sent": s["commands_sent"], "commands_not_accepted": s["commands_not_accepted"],
+             "commands_received": n_rx, "malformed_command": s["malformed_command"],
+             "refused_command": s["refused_command"], "states_sent": s["states_sent"],
+             "states_received": s["states_received"], "malformed_state": s["malformed_state"],
+             "reconnects_virtual": s["reconnects_virtual"], "reconnects_physical": s["reconnects_physical"],
+             "pca_triggers": s["pca_triggers"], "state_sampled": tr == "ads"}, end)
+
+
+@dataclass
+class LoadedRun:
+    path: Path
+    virtual: Stream
+    physical: Stream
+    latency: dict          # direction -> (K, 3) seq, sent_ns, received_ns
+    command_count: int
+    stats: dict | None
+    params: dict
+
+
+def _stream(path: Path, topic: str) -> Stream:
+    df = read_frame(path, topic)
+    if df.height == 0:
+        raise BadInput(f"{path}: topic {topic} has no messages")
+    names = tuple(df["name"][0])
+    q = np.array(df["position"].to_list(), dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != len(names):
+        raise BadInput(f"{path}: {topic} messages must carry one position per joint name")
+    t = df["log_time"].to_numpy().astype(np.int64)
+    order = np.argsort(t, kind="stable")
+    return Stream(t[order], q[order], names)
+
+
+def load_run(path: Path) -> LoadedRun:
+    path = Path(path)
+    with LogReader(path) as r:
+        r.require(C.TOPIC_VIRTUAL, JOINT_STATE)
+        r.require(C.TOPIC_PHYSICAL, JOINT_STATE)
+        topics = set(r.topics())
+        prov = r.provenance() or {}
+        stats = None
+        if C.TOPIC_STATS in topics:
+            for m in r.messages([C.TOPIC_STATS]):
+                stats = m.msg.to_dict()
+        lat: dict[str, list] = {d: [] for d in C.DIRECTIONS}
+        if C.TOPIC_LATENCY in topics:
+            for m in r.messages([C.TOPIC_LATENCY]):
+                lat.setdefault(m.msg.direction, []).append((m.msg.seq, m.msg.sent_ns, m.msg.received_ns))
+        n_cmd = next((c.count for c in r.channels() if c.topic == C.TOPIC_COMMAND), 0)
+    params = prov.get("params", {})
+    if isinstance(params, str):
+        params = json.loads(params)
+    return LoadedRun(path, _stream(path, C.TOPIC_VIRTUAL), _stream(path, C.TOPIC_PHYSICAL),
+                     {d: np.array(v, np.int64).reshape(-1, 3) for d, v in lat.items()}, n_cmd, stats, params)
+
+
+def clocks() -> tuple[int, int]:
+    """(monotonic ns, wall ns) read back to back: the run's one clock and its offset."""
+    return time.monotonic_ns(), time.time_ns()

@@ -1,0 +1,126 @@
+"""RDP, resampling and DTW alignment (cbtools.lfd.align) against rdp, dtaidistance and
+demos with a known common phase."""
+
+import numpy as np
+import pytest
+import rdp
+from dtaidistance import dtw_ndim
+
+from cbtools.lfd import quat as Q
+from cbtools.lfd.align import (align_demos, rdp_mask, resample_keep_keys, validate_demo,
+                               warp_onto)
+from lfd_synth import insertion_demos
+
+
+@pytest.mark.parametrize("eps", [0.001, 0.01, 0.05])
+def test_rdp_mask_matches_rdp_package_3d(eps):
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        p = np.cumsum(rng.normal(size=(600, 3)), axis=0) * 0.01
+        assert np.array_equal(rdp_mask(p, eps), rdp.rdp(p, eps, algo="iter", return_mask=True))
+
+
+def test_rdp_mask_matches_rdp_package_7d():
+    def pldist_nd(point, start, end):
+        d = end - start
+        if not np.any(d):
+            return np.linalg.norm(point - start)
+        t = np.dot(point - start, d) / np.dot(d, d)
+        return np.linalg.norm(point - start - t * d)
+
+    p = np.cumsum(np.random.default_rng(2).normal(size=(300, 7)), axis=0) * 0.01
+    ref = rdp.rdp(p, 0.02, dist=pldist_nd, algo="iter", return_mask=True)
+    assert np.array_equal(rdp_mask(p, 0.02), ref)
+
+
+def test_resample_keeps_key_points_and_count():
+    d = insertion_demos(1)[0]
+    mask = rdp_mask(d[:, :3], 0.002)
+    out = resample_keep_keys(d, mask, 300, 0.0)
+    assert out.shape == (300, 7)
+    for k in d[mask]:  # every key point is one of the samples, exactly
+        assert np.min(np.linalg.norm(out - k, axis=1)) < 1e-12
+    assert np.allclose(np.linalg.norm(out[:, 3:], axis=1), 1.0)
+    assert np.all(np.linalg.norm(np.diff(out[:, :3], axis=0), axis=1) < 0.02)  # no gaps
+
+
+def test_aligned_demos_share_phase():
+    demos = insertion_demos(4)
+    res = align_demos(demos, epsilon=0.001, n=200)
+    assert res.aligned.shape == (4, 200, 7)
+    # The demos share their key poses (up to a few mm); at the same phase k they must be
+    # close, far closer than the same raw fraction of each recording is.
+    ref = res.aligned[res.reference]
+    gap_aligned = np.linalg.norm(res.aligned[..., :3] - ref[..., :3], axis=2).max(axis=0)
+    raw = np.stack([d[np.linspace(0, len(d) - 1, 200).round().astype(int)] for d in demos])
+    gap_raw = np.linalg.norm(raw[..., :3] - raw[res.reference, :, :3], axis=2).max(axis=0)
+    assert np.median(gap_aligned) < 0.05 and np.median(gap_aligned) < 0.5 * np.median(gap_raw)
+    # Ends line up with ends; orientation is unit and continuous.
+    assert np.allclose(res.aligned[:, -1, :3], [d[-1, :3] for d in demos])
+    assert np.allclose(np.linalg.norm(res.aligned[..., 3:], axis=2), 1.0)
+    assert np.degrees(Q.angle_between(res.aligned[:, 1:, 3:], res.aligned[:, :-1, 3:])).max() < 5
+
+
+def test_dtw_distance_matches_dtaidistance():
+    demos = insertion_demos(3)
+    res = align_demos(demos, epsilon=0.001, n=150, rot_scale=0.0, window=0.25)
+    ref = res.resampled[res.reference, :, :3]
+    for i in range(3):
+        if i != res.reference:
+            want = dtw_ndim.distance(ref, res.resampled[i, :, :3], window=38, use_c=True)
+            assert res.dtw_distance[i] == pytest.approx(want, rel=1e-9)
+
+
+def test_orientation_sign_does_not_matter():
+    demos = insertion_demos(3)
+    flipped = [d.copy() for d in demos]
+    flipped[1][::2, 3:] *= -1  # q and -q are one rotation: every other sample flipped
+    a = align_demos(demos, epsilon=0.001, n=120).aligned
+    b = align_demos(flipped, epsilon=0.001, n=120).aligned
+    assert np.allclose(a[..., :3], b[..., :3])
+    assert np.degrees(Q.angle_between(a[..., 3:], b[..., 3:])).max() < 1e-6
+
+
+def test_warp_onto_reference_phase():
+    demos = insertion_demos(2)
+    res = align_demos(demos, epsilon=0.001, n=150)
+    out = warp_onto(res.aligned[0], res.resampled[1])
+    assert out.shape == (150, 7)
+    assert np.allclose(out, res.aligned[1]) or res.reference != 0
+
+
+@pytest.mark.parametrize("bad, match", [
+    ("nan", r"demo 1: position\.y of pose 7 is nan"),
+    ("inf", r"demo 1: orientation\.w of pose 3 is inf"),
+    ("nonunit", r"demo 1: orientation of pose 5 has norm 2\.0"),
+    ("short", r"demo 1: has 50 poses; --n 100 needs at least 100"),
+])
+def test_bad_demo_is_named(bad, match):
+    demos = insertion_demos(2)
+    d = demos[1]
+    if bad == "nan":
+        d[7, 1] = np.nan
+    elif bad == "inf":
+        d[3, 6] = np.inf
+    elif bad == "nonunit":
+        d[5, 3:] *= 2.0
+    else:
+        demos[1] = d[:50]
+    with pytest.raises(ValueError, match=match):
+        align_demos(demos, epsilon=0.001, n=100)
+
+
+def test_fewer_than_two_demos():
+    with pytest.raises(ValueError, match="at least two demonstrations, got 1"):
+        align_demos(insertion_demos(1), n=100)
+
+
+def test_too_many_key_points_for_n():
+    d = insertion_demos(2)
+    with pytest.raises(ValueError, match=r"RDP keeps \d+ key points, more than --n 10"):
+        align_demos(d, epsilon=0.0, n=10)
+
+
+def test_validate_demo_shape():
+    with pytest.raises(ValueError, match=r"expected \(N, 7\)"):
+        validate_demo(np.zeros((10, 3)), "x", 2)

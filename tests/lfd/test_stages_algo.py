@@ -1,0 +1,105 @@
+"""The align / gc / reproduce / refine stages over real logs: topics, names, bad input."""
+
+import json
+
+import numpy as np
+import pytest
+
+from cbtools.errors import BadInput
+from cbtools.lfd.gc_msg import POSE_TYPE, pose_msg
+from cbtools.log import LogReader, LogWriter, read_frame
+from cbtools.stage import run_stage
+from lfd_synth import insertion_demos, write_demos_log
+
+
+def one_channel_log(path, demo, topic="/tool/pose", frame="world"):
+    with LogWriter(path) as w:
+        for k, row in enumerate(demo):
+            w.write(topic, POSE_TYPE, pose_msg(row, frame, k * 20_000_000), log_time_ns=k * 20_000_000)
+
+
+@pytest.fixture(scope="module")
+def chain(tmp_path_factory):
+    d = tmp_path_factory.mktemp("lfd")
+    write_demos_log(d / "demos.mcap", insertion_demos(3, n_raw=(300, 400, 350)))
+    run_stage("align", [d / "demos.mcap"], d / "aligned.mcap", {"n": 120, "epsilon": 0.001})
+    run_stage("gc", [d / "aligned.mcap"], d / "gc.mcap", {"object_size": [0.3, 0.3, 0.01]})
+    return d
+
+
+def test_align_output_topics_and_common_times(chain):
+    with LogReader(chain / "aligned.mcap") as r:
+        assert r.topics() == [f"/aligned/d{i}/ee_pose" for i in range(3)]
+        assert {c.count for c in r.channels()} == {120}
+    times = [read_frame(chain / "aligned.mcap", f"/aligned/d{i}/ee_pose")["log_time"].to_list()
+             for i in range(3)]
+    assert times[0] == times[1] == times[2] and len(set(times[0])) == 120
+
+
+def test_gc_message_round_trip(chain):
+    from cbtools.lfd.stages_algo import read_gc
+
+    gc, info = read_gc(chain / "gc.mcap")
+    assert gc.n == 120 and gc.demos.shape == (3, 120, 7) and info["frame_id"] == "world"
+    assert info["demo_names"] == ["d0", "d1", "d2"]
+    assert np.allclose(np.linalg.det(gc.frames), 1.0)
+    assert gc.insertion_index in set(gc.critical_indices.tolist())
+
+
+def test_reproduce_with_target_and_info(chain):
+    out = chain / "traj.mcap"
+    run_stage("reproduce", [chain / "gc.mcap"], out,
+              {"start": "0.3,0.2,0.2", "target": [0.6, 0.0, 1.0], "method": "gco"}, seed=2)
+    df = read_frame(out, "/trajectory/ee_pose")
+    assert df["pose_position_x"][-1] == pytest.approx(0.6)
+    with LogReader(out) as r:
+        info = json.loads(next(iter(r.messages("/trajectory/info"))).msg.data)
+    assert info["case"] == "vertex" and info["waypoints"] == df.height
+
+
+def test_refine_stage_without_collision(chain, tmp_path):
+    run_stage("reproduce", [chain / "gc.mcap"], tmp_path / "t.mcap", {"method": "gco"}, seed=0)
+    scene = tmp_path / "scene.json"
+    scene.write_text(json.dumps([{"lo": [5, 5, 5], "hi": [6, 6, 6]}]))
+    res = run_stage("refine", [tmp_path / "t.mcap"], tmp_path / "r.mcap", {"cell_file": str(scene)})
+    assert res == {"refined": False, "rho": None, "collides_before": False, "collides_after": False}
+
+
+def test_single_channel_files_are_named_after_the_file(tmp_path):
+    demos = insertion_demos(2, n_raw=(200, 260))
+    one_channel_log(tmp_path / "alice.mcap", demos[0])
+    one_channel_log(tmp_path / "bob.mcap", demos[1])
+    run_stage("align", [tmp_path / "alice.mcap", tmp_path / "bob.mcap"], tmp_path / "a.mcap", {"n": 100})
+    with LogReader(tmp_path / "a.mcap") as r:
+        assert r.topics() == ["/aligned/alice/ee_pose", "/aligned/bob/ee_pose"]
+
+
+@pytest.mark.parametrize("case, match", [
+    ("one", r"need at least 2 demonstration\(s\).*found 1"),
+    ("nan", r"bob\.mcap: topic '/tool/pose': position\.x of pose 4 is nan"),
+    ("nonunit", r"bob\.mcap: topic '/tool/pose': orientation of pose 9 has norm"),
+    ("frames", r"different frames: .*alice\.mcap: topic '/tool/pose' has header\.frame_id 'world', "
+               r".*bob\.mcap: topic '/tool/pose' has 'map'"),
+    ("short", r"bob\.mcap: topic '/tool/pose': has 200 poses; --n 250 needs at least 250"),
+])
+def test_bad_input_names_file_topic_field(tmp_path, case, match):
+    a, b = insertion_demos(2, n_raw=(300, 200))
+    frame = "map" if case == "frames" else "world"
+    if case == "nan":
+        b[4, 0] = np.nan
+    if case == "nonunit":
+        b[9, 3:] *= 1.1
+    one_channel_log(tmp_path / "alice.mcap", a)
+    one_channel_log(tmp_path / "bob.mcap", b, frame=frame)
+    inputs = [tmp_path / "alice.mcap"] + ([] if case == "one" else [tmp_path / "bob.mcap"])
+    with pytest.raises(BadInput, match=match):
+        run_stage("align", inputs, tmp_path / "out.mcap", {"n": 250 if case == "short" else 100})
+    assert not (tmp_path / "out.mcap").exists() and not (tmp_path / "out.mcap.partial").exists()
+
+
+def test_cli_exit_code_and_view(chain, tmp_path, cli):
+    r = cli("gc", chain / "demos.mcap", "--topic", "/demos/*/ee_pose", "-o", tmp_path / "x.mcap")
+    assert r.returncode == 2 and "not aligned" in r.stderr and "Traceback" not in r.stderr
+    r = cli("view", chain / "gc.mcap", "--save", tmp_path / "gc.rrd")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "gc.rrd").stat().st_size > 10_000
