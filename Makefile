@@ -22,7 +22,7 @@ demo: $(STAMP)
 	$(BIN)/cbtools run $(DEMO) --out $(DEMO_OUT)
 
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_log.py
