@@ -47,10 +47,10 @@ def main() -> None:
     t, gc12 = best(lambda: build_gc(res.aligned), args.repeat)
     print(f"gc, 12 aligned demos x 1500:                    {t:.3f} s   (target < 0.5 s)")
 
-    gcs = []
-    for target in sorted({d.target for d in demos}):
-        cell = [d.poses for d in demos if d.target == target]
-        gcs.append(build_gc(align_demos(cell, epsilon=0.002, n=1500).aligned))
+    cells = [align_demos([d.poses for d in demos if d.target == target], epsilon=0.002, n=1500).aligned
+             for target in sorted({d.target for d in demos})]
+    t, gcs = best(lambda: [build_gc(a) for a in cells], args.repeat)
+    print(f"gc, 3 cells x 4 aligned demos (the paper's 3 GCs): {t:.3f} s")
     rng = np.random.default_rng(0)
     starts = [(g, sample_section_point(g, 0, rng)) for g in gcs for _ in range(50)]
     t, _ = best(lambda: [reproduce(g, p, method="gco") for g, p in starts], args.repeat)

@@ -45,6 +45,8 @@ def register(app: typer.Typer) -> None:
         orientation_window: int = typer.Option(7, help="Half window (samples) of the quaternion mean."),
         object_size: str = typer.Option("0.595,0.595,0.01", help="Carried object's box L,W,H, m."),
         plane_axis: str = typer.Option("0,0,1", help="Object axis normal to the installation plane."),
+        tangent_length: float = typer.Option(0.05, help="m of arc each way for the directrix tangent."),
+        hull: bool = typer.Option(True, help="Boundary through the convex-hull demos only."),
         force: bool = FORCE, quiet: bool = QUIET,
     ):
         """Generalized cylinder: directrix, frames, cross-sections, insertion point, critical orientations."""
@@ -52,7 +54,8 @@ def register(app: typer.Typer) -> None:
 
         invoke("gc", [log], output, dict(topic=topic, n_angles=n_angles, section_window=section_window,
                                          orientation_window=orientation_window,
-                                         object_size=object_size, plane_axis=plane_axis),
+                                         object_size=object_size, plane_axis=plane_axis,
+                                         tangent_length=tangent_length, hull=hull),
                force=force, quiet=quiet)
 
     @app.command("reproduce")

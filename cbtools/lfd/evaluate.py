@@ -123,9 +123,9 @@ def run_trial(world, trial: Trial, cfg: EvalConfig) -> TrialResult:
             clearance = d
         if d < cfg.contact_tol and not hit:
             hit = name
-    world.set_joints(q[-1])
-    world.hold_tile()
-    rest = world.release(cfg.settle_s)
+    from cbtools.sim.ceiling_world import settle
+
+    rest = settle(poses[-1], world.boxes, cfg.settle_s)
     volume = C.non_overlap_volume(rest, cell.target_pose())
     if hit:
         reason = "collision"

@@ -113,58 +113,77 @@ def phase2_starts(k: int, rng: np.random.Generator) -> np.ndarray:
     return lo + rng.random((k, 3)) * (hi - lo)
 
 
-def plan_phase1(gcs: dict, cfg: ExperimentConfig, rng: np.random.Generator) -> dict[str, list[Plan]]:
-    from cbtools.lfd.reproduce import reproduce, sample_section_point
+@dataclass(frozen=True)
+class Unit:
+    """One independent shard of the protocol: one start in one scene, every method of its phase."""
 
-    plans = {m: [] for m in PHASE1}
+    phase: int
+    target: tuple[int, int]
+    gc_cell: tuple[int, int]
+    """The demonstrated cell whose GC is used (translated in phase 2)."""
+    start: np.ndarray
+    first_index: int
+    """Trial index of this unit within each of its methods."""
+    seed: tuple[int, ...]
+
+
+def units(gcs: dict, cfg: ExperimentConfig, seed: int) -> list[Unit]:
+    """Every unit of the protocol, seeded independently (same results on any number of workers)."""
+    from cbtools.lfd.reproduce import sample_section_point
+
+    rng = np.random.default_rng([seed, 0])
+    out = []
     for cell_idx, gc in gcs.items():
-        cell = C.site(cell_idx)
         for _ in range(cfg.starts):
             p0 = sample_section_point(gc, 0, rng)
-            for m in PHASE1:
-                traj = reproduce(gc, p0, None, m, rng=rng)
-                plans[m].append(Plan(m, len(plans[m]), cell, traj, p0))
-    return plans
-
-
-def plan_phase2(gcs: dict, cfg: ExperimentConfig, rng: np.random.Generator) -> dict[str, list[Plan]]:
-    from cbtools.lfd.collect import ExpertStyle, expert_demo
-    from cbtools.lfd.refine import boxes_array, check_collision, refine
-    from cbtools.lfd.reproduce import reproduce_detail
-
-    plans = {m: [] for m in PHASE2}
+            out.append(Unit(1, cell_idx, cell_idx, p0, sum(u.phase == 1 for u in out), (seed, 1, len(out))))
     starts = phase2_starts(cfg.new_starts, rng)
     demo_cells = np.array(sorted(gcs))
     for target in C.NEW_TARGETS[: cfg.new_targets]:
-        cell = C.site(target)
-        # the nearest demonstrated cell's demonstrations, translated (Algorithm 3)
-        near = tuple(demo_cells[np.argmin(np.linalg.norm(demo_cells - np.array(target), axis=1))])
-        gc = gcs[near]
-        boxes = boxes_array(cell.boxes())
+        near = tuple(int(v) for v in demo_cells[np.argmin(np.linalg.norm(demo_cells - np.array(target), axis=1))])
         for p0 in starts:
-            new_demo = None
-            for m in PHASE2:
-                rep = reproduce_detail(gc, p0, cell.target_center(), m[:-1], rng=rng)
-                traj, refined = rep.trajectory, False
-                if cfg.refine and check_collision(rep.gc, boxes, traj).collides:
-                    if new_demo is None:   # one human demonstration per scene and start
-                        # refine aligns it onto the adapted GC's n phases: record at least that many
-                        style = ExpertStyle(samples=(max(2000, rep.gc.n + 200), max(6000, rep.gc.n + 2000)))
-                        new_demo = expert_demo(cell, p0, rng, style).poses
-                    traj = refine(rep.gc, boxes, new_demo, traj, method=m[:-1], epsilon=cfg.epsilon).trajectory
-                    refined = True
-                plans[m].append(Plan(m, len(plans[m]), cell, traj, p0, refined))
+            k = sum(u.phase == 2 for u in out)
+            out.append(Unit(2, tuple(target), near, p0, k, (seed, 2, k)))
+    return out
+
+
+def plan_unit(unit: Unit, gc, cfg: ExperimentConfig) -> list[Plan]:
+    """The trajectories of one unit: GC / GCO1 / GCO (phase 1) or GCT / GCOT with
+    Algorithm 3 and, on a collision, Algorithm 4 with one expert demonstration (phase 2)."""
+    from cbtools.lfd.collect import ExpertStyle, expert_demo
+    from cbtools.lfd.refine import boxes_array, check_collision, refine
+    from cbtools.lfd.reproduce import reproduce, reproduce_detail
+
+    rng = np.random.default_rng(list(unit.seed))
+    cell = C.site(unit.target)
+    if unit.phase == 1:
+        return [Plan(m, unit.first_index, cell, reproduce(gc, unit.start, None, m, rng=rng), unit.start)
+                for m in PHASE1]
+    boxes = boxes_array(cell.boxes())
+    plans, new_demo = [], None
+    for m in PHASE2:
+        rep = reproduce_detail(gc, unit.start, cell.target_center(), m[:-1], rng=rng)
+        traj, refined = rep.trajectory, False
+        if cfg.refine and check_collision(rep.gc, boxes, traj).collides:
+            if new_demo is None:   # one human demonstration per scene and start
+                # refine aligns it onto the adapted GC's n phases: record at least that many
+                style = ExpertStyle(samples=(max(2000, rep.gc.n + 200), max(6000, rep.gc.n + 2000)))
+                new_demo = expert_demo(cell, unit.start, rng, style).poses
+            traj = refine(rep.gc, boxes, new_demo, traj, method=m[:-1], epsilon=cfg.epsilon).trajectory
+            refined = True
+        plans.append(Plan(m, unit.first_index, cell, traj, unit.start, refined))
     return plans
 
 
-def _execute(args) -> list[E.TrialResult]:
-    """IK (batched over the shard's trajectories) + execution of one shard of plans."""
-    plans, cfg = args
+def _execute(args) -> tuple[list[Plan], list[E.TrialResult]]:
+    """Plan, IK (batched over the shard's trajectories) and execute one shard of units."""
+    shard, gcs, cfg = args
     import torch
 
     from cbtools.lfd.ik import IKConfig, IKSolver
 
     torch.set_num_threads(1)
+    plans = [p for u in shard for p in plan_unit(u, gcs[u.gc_cell], cfg)]
     solver = IKSolver(IKConfig(robot=cfg.robot))
     trials = []
     for k in range(0, len(plans), 24):
@@ -176,47 +195,46 @@ def _execute(args) -> list[E.TrialResult]:
         for p, r in zip(chunk, solver.solve(C.tool_from_tile(batch))):
             L = len(p.trajectory)
             trials.append(E.Trial(p.method, p.index, p.cell, r.q[:L], r.reachable[:L], p.start, p.refined))
-    return E.evaluate_trials(trials, E.EvalConfig(robot=cfg.robot, threshold_cm3=cfg.threshold_cm3))
+    return plans, E.evaluate_trials(trials, E.EvalConfig(robot=cfg.robot, threshold_cm3=cfg.threshold_cm3))
 
 
-def execute(plans: list[Plan], cfg: ExperimentConfig, progress=None) -> list[E.TrialResult]:
-    """Run plans on `cfg.processes` workers; results in plan order."""
-    shards_n = max(1, min(len(plans), cfg.processes * 3 if cfg.processes > 1 else 1))
-    shards = [plans[k::shards_n] for k in range(shards_n)]
-    out: list = [None] * len(plans)
+def execute(work: list[Unit], gcs: dict, cfg: ExperimentConfig, progress=None):
+    """Run the units on `cfg.processes` workers; (plans, results) in unit order."""
+    n_shards = 1 if cfg.processes == 1 else max(1, min(len(work), cfg.processes * 4))
+    shards = [work[k::n_shards] for k in range(n_shards)]
+    args = [(s, gcs, cfg) for s in shards]
+    pool = None
     if cfg.processes == 1:
-        results_iter = map(_execute, [(s, cfg) for s in shards])
-        pool = None
+        done = map(_execute, args)
     else:
         import multiprocessing as mp
 
         pool = mp.get_context("spawn").Pool(cfg.processes)
-        results_iter = pool.imap(_execute, [(s, cfg) for s in shards])
+        done = pool.imap(_execute, args)
+    plans, results = [], []
     try:
-        for k, res in enumerate(results_iter):
-            for j, r in enumerate(res):
-                out[k + j * shards_n] = r
+        for p, r in done:
+            plans += p
+            results += r
             if progress:
-                progress(len(res))
+                progress(len(r))
     finally:
         if pool is not None:
             pool.close()
             pool.join()
-    return out
+    return plans, results
 
 
 def run_experiment(demos: list[np.ndarray], cfg: ExperimentConfig, seed: int = 0,
                    names: list[str] | None = None, progress=None) -> ExperimentResult:
     """The whole protocol on raw demonstrations (each (N, 7) tile poses, world)."""
-    rng = np.random.default_rng(seed)
     gcs = build_gcs(demos, cfg, names)
-    plans = plan_phase1(gcs, cfg, rng)
-    plans.update(plan_phase2(gcs, cfg, rng))
-    flat = [p for m in PHASE1 + PHASE2 for p in plans[m]]
-    results = execute(flat, cfg, progress)
-    out = ExperimentResult(plans=plans)
+    plans, results = execute(units(gcs, cfg, seed), gcs, cfg, progress)
+    out = ExperimentResult()
     for m in PHASE1 + PHASE2:
-        out.results[m] = [r for r in results if r.method == m]
+        order = sorted((i for i, p in enumerate(plans) if p.method == m), key=lambda i: plans[i].index)
+        out.plans[m] = [plans[i] for i in order]
+        out.results[m] = [results[i] for i in order]
     return out
 
 

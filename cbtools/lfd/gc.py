@@ -44,8 +44,12 @@ class GCParams:
     """Object axis that is the installation plane's normal once installed (object frame)."""
     tangent_window: int = 2
     """Half window (samples) of the central difference giving the directrix tangent."""
+    tangent_length: float = 0.05
+    """Half window (m of directrix arc) the tangent's difference reaches at least."""
     curve_samples: int = 64
     """Samples of each closed cross-section spline (for its area and its radii)."""
+    hull: bool = True
+    """Thread the boundary through the demos on the convex hull only (interior ones enclosed)."""
 
     def __post_init__(self):
         if self.n_angles < 8:
@@ -152,7 +156,7 @@ class GC:
         if ok.any():
             s = int(np.flatnonzero(ok)[np.argmin(pd[ok])])
             return Location(s, float(eta[s]), float(theta[s]), float(pd[s]), True)
-        s = int(np.argmin(pd + 1e3 * np.maximum(eta - 1.0, 0.0) * np.maximum(g, 1e-3)))
+        s = int(np.argmin(np.linalg.norm(d, axis=1)))  # outside: report the nearest section
         return Location(s, float(eta[s]), float(theta[s]), float(pd[s]), False)
 
     def translated(self, offset: np.ndarray) -> "GC":
@@ -164,11 +168,20 @@ class GC:
                        plane_point=self.plane_point + o, demos=demos)
 
 
-def tangents(curve: np.ndarray, half: int) -> np.ndarray:
-    """Unit tangents (n, 3) by central differences over +-half samples; stalls borrow a neighbour's."""
+def tangents(curve: np.ndarray, half: int, length: float = 0.0) -> np.ndarray:
+    """Unit tangents (n, 3) by central differences over at least +-half samples and at least
+    +-length of arc.
+
+    Where the demos only turn the object in place the mean barely moves and a difference of
+    neighbouring samples is noise; reaching ``length`` of arc each way keeps the frames from
+    spinning there. Stalls shorter than that borrow the previous tangent.
+    """
     n = len(curve)
     i = np.arange(n)
-    d = curve[np.minimum(i + half, n - 1)] - curve[np.maximum(i - half, 0)]
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(curve, axis=0), axis=1))])
+    lo = np.minimum(np.maximum(i - half, 0), np.searchsorted(arc, arc - length, side="right") - 1)
+    hi = np.maximum(np.minimum(i + half, n - 1), np.searchsorted(arc, arc + length, side="left"))
+    d = curve[np.clip(hi, 0, n - 1)] - curve[np.clip(lo, 0, n - 1)]
     norm = np.linalg.norm(d, axis=1)
     good = norm > 1e-12
     if not good.any():
@@ -277,12 +290,12 @@ def build_gc(aligned: np.ndarray, params: GCParams | None = None, **kw) -> GC:
     demos[..., 3:] = Q.normalize(demos[..., 3:])
 
     curve = demos[..., :3].mean(axis=0)  # Eq 3.12
-    tan = tangents(curve, p.tangent_window)
+    tan = tangents(curve, p.tangent_window, p.tangent_length)
     frames = rotation_minimizing_frames(curve, tan)
     sp = section_points(demos[..., :3], curve, tan, p.section_window)
     loc = np.einsum("sji,msj->msi", frames[:, :, :2], sp - curve[None])  # (M, n, 2)
     angles = np.arange(p.n_angles) * (2 * np.pi / p.n_angles)
-    radii, areas = section_curves(loc.transpose(1, 0, 2), angles, p.curve_samples)
+    radii, areas = section_curves(loc.transpose(1, 0, 2), angles, p.curve_samples, p.hull)
     q_mean = Q.windowed_eigen_mean(demos[..., 3:], p.orientation_window)  # Eq 3.17-3.19
     normal = quat_to_matrix(q_mean[-1]) @ np.asarray(p.plane_axis, float)
     normal /= np.linalg.norm(normal)

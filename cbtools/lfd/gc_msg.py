@@ -17,6 +17,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from cbtools.lfd.gc import GC, GCParams
+from cbtools.log import stamp, to_ns
 
 GC_TYPE = "cbtools_msgs/msg/GeneralizedCylinder"
 POSE_TYPE = "geometry_msgs/msg/PoseStamped"
@@ -33,11 +34,6 @@ REFINE_INFO_TOPIC = "/refine/result"
 
 def aligned_topic(name: str) -> str:
     return f"/aligned/{name}/ee_pose"
-
-
-def stamp(t_ns: int) -> dict:
-    sec, nanosec = divmod(int(t_ns), 1_000_000_000)
-    return {"sec": sec, "nanosec": nanosec}
 
 
 def pose_msg(row: np.ndarray, frame_id: str, t_ns: int) -> dict:
@@ -108,6 +104,6 @@ def gc_from_msg(msg) -> tuple[GC, dict]:
             plane_normal=_arr([msg.plane_normal], "xyz")[0],
             demos=demos, params=GCParams(**params))
     info = {"frame_id": msg.header.frame_id,
-            "stamp_ns": int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec),
+            "stamp_ns": to_ns(msg.header.stamp),
             "sample_period_ns": int(msg.sample_period_ns), "demo_names": list(msg.demo_names)}
     return gc, info

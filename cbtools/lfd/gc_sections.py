@@ -5,7 +5,8 @@ the directrix along sampled angles.
 API
 ---
 section_points(demos, curve, tangents, half) -> (M, n, 3)   crossings, searched near each index
-section_curves(local_xy, angles, samples) -> (radii (n, A), areas (n,))
+section_curves(local_xy, angles, samples, hull) -> (radii (n, A), areas (n,))
+hull_orders(points) -> (order, size)  batched CCW convex hulls
 periodic_spline(x, y, a) -> (value, derivative)             batched, = scipy CubicSpline periodic
 star_radii(curve, angles) / ray_radii(curve, angles) -> (n, A)
 """
@@ -87,28 +88,85 @@ def periodic_spline(x: np.ndarray, y: np.ndarray, a: np.ndarray) -> tuple[np.nda
     return val, der
 
 
-def section_curves(local_xy: np.ndarray, angles: np.ndarray, samples: int = 64
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def hull_orders(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Convex hulls of many small 2D point sets at once, (n, M, 2) -> (order (n, M), size (n,)).
+
+    order[s, :size[s]] are the indices of section s's hull vertices, counter-clockwise from
+    the lowest-leftmost point; points inside or on an edge are left out. An edge i -> j is
+    one with every point on its left; of several (collinear points), the farthest j.
+    """
+    n, m, _ = p.shape
+    d = p[:, None, :, :] - p[:, :, None, :]  # d[s, i, j] = p_j - p_i
+    cross = d[:, :, :, None, 0] * d[:, :, None, :, 1] - d[:, :, :, None, 1] * d[:, :, None, :, 0]
+    length = np.linalg.norm(d, axis=3)  # (n, M, M)
+    scale = length.max(axis=(1, 2))
+    tol = 1e-12 * (scale * scale + 1e-30)
+    edge = np.all(cross >= -tol[:, None, None, None], axis=3) & (length > 1e-9 * scale[:, None, None])
+    cand = np.where(edge, length, -1.0)
+    nxt = np.argmax(cand, axis=2)  # (n, M)
+    start = np.lexsort((p[..., 1], p[..., 0]), axis=1)[:, 0] if m > 1 else np.zeros(n, int)
+    order = np.full((n, m), -1)
+    size = np.zeros(n, int)
+    cur = start.copy()
+    alive = cand.max(axis=2)[np.arange(n), start] > 0
+    order[:, 0] = start
+    size[:] = 1
+    rows = np.arange(n)
+    for k in range(1, m):
+        cur = nxt[rows, cur]
+        alive &= cur != start
+        order[alive, k] = cur[alive]
+        size += alive
+    return order, size
+
+
+def hull_order(p: np.ndarray) -> list[int]:
+    """Counter-clockwise hull vertex indices of one 2D point set (M, 2)."""
+    order, size = hull_orders(np.asarray(p, float)[None])
+    return order[0, :size[0]].tolist()
+
+
+def section_curves(local_xy: np.ndarray, angles: np.ndarray, samples: int = 64,
+                   hull: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Closed periodic cubic splines through each cross-section's points; their radii and areas.
 
     local_xy : (n, M, 2) demo points in the (v, xi) plane of each cross-section, Gamma at 0.
-    The points are ordered by angle about Gamma and joined by x(u), y(u), periodic cubic
-    splines in the cumulative chord length u (the same spline as scipy's
-    ``CubicSpline(bc_type='periodic')``). A spline in u stays near the polygon of the points;
-    a polar spline rho(theta) can swing to metres when two demos sit at nearly one angle.
+    The points, ordered by angle, are joined by x(u), y(u), periodic cubic splines in the
+    cumulative chord length u (the same spline as scipy's ``CubicSpline(bc_type='periodic')``).
+    A spline in u stays near the polygon of the points; a polar spline rho(theta) can swing to
+    metres when two demos sit at nearly one angle. With ``hull`` (default) a demo inside the
+    others' convex hull is enclosed, not threaded: threading it puts a notch into the boundary
+    that flips sides, and the trajectory with it, when that demo passes near Gamma.
     Returns radii (n, A), the distance from Gamma to the curve along each of ``angles``
     (outermost crossing; 0 where the ray misses, e.g. at a GC vertex), and areas (n,) by Eq 3.16.
     """
     n, m, _ = local_xy.shape
-    th = np.arctan2(local_xy[..., 1], local_xy[..., 0])
-    order = np.argsort(th, axis=1)
-    pts = np.take_along_axis(local_xy, order[..., None], 1)  # (n, M, 2) by angle
-    chord = np.linalg.norm(np.roll(pts, -1, axis=1) - pts, axis=2)  # (n, M), to the next point
+    if hull:
+        orders, sizes = hull_orders(local_xy)
+    else:
+        orders = np.argsort(np.arctan2(local_xy[..., 1], local_xy[..., 0]), axis=1)
+        sizes = np.full(n, m)
+    radii = np.zeros((n, len(angles)))
+    areas = np.zeros(n)
+    for k in np.unique(sizes):
+        rows = np.flatnonzero(sizes == k)
+        if k < 2:
+            continue  # every demo at one point: a GC vertex, radius 0
+        idx = orders[rows, :k]
+        pts = np.take_along_axis(local_xy[rows], idx[..., None], 1)
+        radii[rows], areas[rows] = _closed_splines(pts, angles, samples)
+    return radii, areas
+
+
+def _closed_splines(pts: np.ndarray, angles: np.ndarray, samples: int) -> tuple[np.ndarray, np.ndarray]:
+    """Radii (R, A) and Eq 3.16 areas (R,) of closed chord-length splines through pts (R, K, 2)."""
+    r = len(pts)
+    chord = np.linalg.norm(np.roll(pts, -1, axis=1) - pts, axis=2)  # (R, K), to the next point
     scale = chord.max(axis=1, keepdims=True)
     vertex = scale[:, 0] < 1e-12
     chord = np.maximum(chord, 1e-6 * scale + 1e-15)  # coincident demos still get distinct knots
     perim = chord.sum(axis=1, keepdims=True)
-    knots = np.concatenate([np.zeros((n, 1)), np.cumsum(chord, axis=1)[:, :-1]], 1)
+    knots = np.concatenate([np.zeros((r, 1)), np.cumsum(chord, axis=1)[:, :-1]], 1)
     knots = knots * (2 * np.pi / perim)  # period 2 pi for periodic_spline
     u = np.arange(samples) * (2 * np.pi / samples)
     x, dx = periodic_spline(knots, pts[..., 0], u)

@@ -167,22 +167,23 @@ class IKSolver:
         return np.clip(np.vstack(seeds + [rand]), lo, hi)
 
     def _first(self, poses: np.ndarray, q0: np.ndarray | None) -> np.ndarray:
-        """Solve the first waypoint of each trajectory (B, 7) -> (B, dof): multistart, keep the
-        converged answer nearest the preferred (home-like, unflipped wrist) configuration."""
+        """Solve the first waypoint of each trajectory (B, 7) -> (B, dof): multistart (all
+        trajectories' seeds in one batch), keeping the converged answer nearest the preferred
+        (home-like, unflipped wrist) configuration."""
         torch = self.torch
-        out = []
-        for b, pose in enumerate(poses):
-            seeds = self._seeds(pose) if q0 is None else np.atleast_2d(q0[b])
-            p_t, q_t = self._target(np.broadcast_to(pose, (len(seeds), 7)))
-            q = self._iterate(torch.as_tensor(seeds), p_t, q_t, 40)
-            pe, re = self._errors(q, p_t, q_t)
-            ok = (pe < self.cfg.pos_tol) & (re < self.cfg.rot_tol_deg)
-            qn = q.numpy()
-            prefer = np.abs(qn - self.home)
-            prefer[:, 0] *= 0.2
-            cost = prefer.sum(1) + 1e3 * ~ok + 1e2 * (pe + np.radians(re))
-            out.append(qn[np.argmin(cost)])
-        return np.array(out)
+        seeds = [self._seeds(pose) if q0 is None else np.atleast_2d(q0[b]) for b, pose in enumerate(poses)]
+        owner = np.concatenate([np.full(len(sd), b) for b, sd in enumerate(seeds)])
+        p_t, q_t = self._target(poses[owner])
+        q = self._iterate(torch.as_tensor(np.vstack(seeds)), p_t, q_t, 40)
+        pe, re = self._errors(q, p_t, q_t)
+        ok = (pe < self.cfg.pos_tol) & (re < self.cfg.rot_tol_deg)
+        qn = q.numpy()
+        weight = np.ones(len(self.joint_names))
+        weight[self.joint_names.index("A1")] = 0.2      # A1 follows the target's azimuth anyway
+        if "E1" in self.joint_names:
+            weight[self.joint_names.index("E1")] = 0.1
+        cost = np.abs(qn - self.home) @ weight + 1e3 * ~ok + 1e2 * (pe + np.radians(re))
+        return np.array([qn[owner == b][np.argmin(cost[owner == b])] for b in range(len(poses))])
 
     # -- trajectories -----------------------------------------------------------------------
     def solve(self, poses: np.ndarray, q0: np.ndarray | None = None) -> IKResult | list[IKResult]:

@@ -35,7 +35,7 @@ import numpy as np
 from cbtools.lfd import quat as Q
 from cbtools.lfd.align import resample_demo, warp_onto
 from cbtools.lfd.gc import GC, build_gc, quat_to_matrix
-from cbtools.lfd.reproduce import _taper, orientations, positions
+from cbtools.lfd.reproduce import eta_taper, orientations, positions
 
 
 @dataclass(frozen=True)
@@ -146,10 +146,6 @@ def check_collision(gc: GC, boxes, trajectory: np.ndarray | None = None, *,
     return Collision(False, "", -1, -1)
 
 
-def _taper_weights(gc: GC) -> np.ndarray:
-    return _taper(gc, 1, True)
-
-
 def refine(gc: GC, boxes, new_demo: np.ndarray, trajectory: np.ndarray | None = None, *,
            method: str = "gco", epsilon: float = 0.002, rot_scale: float = 0.5,
            new_demo_weight: float = 1.0, margin: float = 0.0, converge: bool = False,
@@ -162,6 +158,9 @@ def refine(gc: GC, boxes, new_demo: np.ndarray, trajectory: np.ndarray | None = 
         traj = trajectory if trajectory is not None else np.hstack(
             [positions(gc, 0, 0.0, 0.0, converge), orientations(gc, 0, method)])
         return Refinement(False, gc, traj, float("nan"), before, before)
+    if new_demo is None:
+        raise ValueError(f"the trajectory collides ({before.kind}, box {before.box}); "
+                         "Algorithm 4 needs one more demonstration for this scene")
 
     # The new demo sets the phase: resampled (its key points kept), the others DTW-warped
     # onto it, so G2 holds the new demo's geometry exactly and Algorithm 1 can follow it.
@@ -180,9 +179,7 @@ def refine(gc: GC, boxes, new_demo: np.ndarray, trajectory: np.ndarray | None = 
     # keeps the trajectory 1 / rho-proportionally close to the new demo all the way.
     g1 = d_m[1, :3] - g2.directrix[1]
     eta = float(np.linalg.norm(p1 - g2.directrix[1]) / np.linalg.norm(g1)) if dist > 0 else 1.0
-    w_t = np.ones(g2.n - 1)
-    if converge:
-        w_t = _taper_weights(g2)
+    w_t = eta_taper(g2, 1, converge)
     pos = g2.directrix[1:] + (eta * w_t)[:, None] * (d_m[1:, :3] - g2.directrix[1:])
     # Eq 3.17 with weights: the new demo's orientations count new_demo_weight of the total.
     q = g2.demos[..., 3:]

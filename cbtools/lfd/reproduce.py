@@ -19,7 +19,12 @@ S_{t+1}, so its angle theta in the (v, xi) plane is kept, and Eq 3.15 puts p_{t+
 kept ratio eta of the boundary radius along that angle. Hence, for every t at once,
     p_t = Gamma(t) + eta * rho_t(theta) * (cos theta v_t + sin theta xi_t),
 which ``project_step`` reproduces step by step (the tests check both agree). With eta <= 1
-the trajectory never leaves the cylinder. ``converge`` (default on) lets eta fall smoothly
+the trajectory never leaves the cylinder. Algorithm 3: a target translates the demos so the
+directrix ends on it; a start inside the GC starts at its cross-section (case 1); a start on
+the first plane (within ``coplanar_tol``) but outside is joined by a straight line to the
+point of S_0 at ratio ``eta_outside`` along its angle (case 2; a start just off the plane
+but within the radius keeps its own ratio); any other start becomes the vertex of a GC
+rebuilt from straight lines to every demo's start, p_1 drawn on S_1 (case 3). ``converge`` (default on) lets eta fall smoothly
 to 0 after the insertion point, so the trajectory ends on the directrix end, the target.
 """
 
@@ -78,7 +83,8 @@ def project_step(gc: GC, p_t: np.ndarray, t: int, eta: float) -> np.ndarray:
     return gc.directrix[t + 1] + eta * g_len * (np.cos(theta) * f1[:, 0] + np.sin(theta) * f1[:, 1])
 
 
-def _taper(gc: GC, s0: int, converge: bool) -> np.ndarray:
+def eta_taper(gc: GC, s0: int, converge: bool) -> np.ndarray:
+    """Factor (n - s0,) on eta: 1, then cosine to 0 from the insertion point to the end."""
     n = gc.n
     w = np.ones(n - s0)
     if not converge:
@@ -98,7 +104,7 @@ def positions(gc: GC, s0: int, eta: float, theta, converge: bool = True) -> np.n
     """
     rows = np.arange(s0, gc.n)
     th = theta if np.ndim(theta) == 0 else np.asarray(theta, float)
-    r = eta * _taper(gc, s0, converge) * gc.radius_at(th, rows)
+    r = eta * eta_taper(gc, s0, converge) * gc.radius_at(th, rows)
     f = gc.frames[rows]
     c, s = np.cos(th), np.sin(th)
     c, s = (c, s) if np.ndim(th) == 0 else (c[:, None], s[:, None])
@@ -191,7 +197,9 @@ def reproduce_detail(gc: GC, start_xyz, target_xyz=None, method: str = "gco",
     if plane0 <= coplanar_tol:  # case 2: on S_0 but outside: connect p0 to a start on S_0
         local = g.local(p0, 0)
         theta = float(np.arctan2(local[1], local[0]))
-        eta = eta_outside
+        g0 = float(g.radius_at(theta, np.array([0]))[0])
+        eta0 = float(np.hypot(local[0], local[1])) / g0 if g0 > 1e-12 else np.inf
+        eta = eta0 if eta0 <= 1.0 else eta_outside  # just off the plane: keep its own ratio
         pos = positions(g, 0, eta, theta, converge)
         ori = orientations(g, 0, method)
         step = float(np.median(np.linalg.norm(np.diff(g.directrix, axis=0), axis=1)))

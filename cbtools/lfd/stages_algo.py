@@ -54,7 +54,8 @@ def load_demos(paths: list[Path], pattern: str, what: str = "demonstration",
     for path in paths:
         with LogReader(path) as r:
             chans = [c for c in r.channels() if c.schema == G.POSE_TYPE]
-            hits = [c.topic for c in chans if c.topic in set(r.topics(pattern))]
+            matching = set(r.topics(pattern))
+            hits = [c.topic for c in chans if c.topic in matching]
             if not hits and len(chans) == 1:
                 hits, single = [chans[0].topic], True
             else:
@@ -148,6 +149,10 @@ class GCConfig:
     """Object axis that is the installation plane's normal when installed."""
     curve_samples: int = 64
     """Samples of each closed cross-section spline."""
+    tangent_length: float = 0.05
+    """Half window (m of directrix arc) of the tangent's central difference."""
+    hull: bool = True
+    """Boundary through the demos on the convex hull only (interior ones enclosed)."""
 
     def __post_init__(self):
         object.__setattr__(self, "object_size", _vec(self.object_size, 3, "object_size"))
@@ -166,7 +171,8 @@ def gc_stage(ctx: StageContext, cfg: GCConfig) -> dict:
     try:
         params = GCParams(n_angles=cfg.n_angles, section_window=cfg.section_window,
                           orientation_window=cfg.orientation_window, object_size=cfg.object_size,
-                          plane_axis=cfg.plane_axis, curve_samples=cfg.curve_samples)
+                          plane_axis=cfg.plane_axis, curve_samples=cfg.curve_samples,
+                          tangent_length=cfg.tangent_length, hull=cfg.hull)
         from cbtools.lfd.align import validate_demo
         for p, s in zip(d.poses, d.sources):
             validate_demo(p, s, 2)

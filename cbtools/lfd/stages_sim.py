@@ -264,7 +264,11 @@ def evaluate_stage(ctx: StageContext, cfg: EvaluateStageConfig) -> dict:
 
 
 def _nearest_cell(pose: np.ndarray) -> tuple[int, int]:
-    return int(np.rint(pose[0] / C.MODULE)), int(np.rint(pose[1] / C.MODULE))
+    """The grid cell under `pose` (clamped to the grid: an unreachable trial may end anywhere)."""
+    g = C.CellSpec()
+    ix = int(np.clip(np.rint(pose[0] / C.MODULE), *g.cells_x))
+    iy = int(np.clip(np.rint(pose[1] / C.MODULE), *g.cells_y))
+    return ix, iy
 
 
 def write_results(ctx: StageContext, by_method: dict, min_success: float = -1.0, phase: dict | None = None,

@@ -127,7 +127,7 @@ def keypoints3d_message(t_ns: int, ann, is_val: bool, run: int) -> dict:
 
 
 def imu_records(frame: str, t_ns: np.ndarray, q: np.ndarray, gyro: np.ndarray, accel: np.ndarray,
-                cov_q: float, cov_w: float, cov_a: float) -> list[bytes]:
+                cov_q: float, cov_w: float, cov_a: float) -> Records:
     """CDR bytes of N ``sensor_msgs/Imu`` messages at once (the IMU streams are the bulk of a
     collection log; encoding them one dict at a time cost more than rendering the images).
 
@@ -152,6 +152,17 @@ def imu_records(frame: str, t_ns: np.ndarray, q: np.ndarray, gyro: np.ndarray, a
     d[:, 16:25] = np.diag([cov_w] * 3).reshape(-1)
     d[:, 25:28] = accel
     d[:, 28:37] = np.diag([cov_a] * 3).reshape(-1)
-    raw = rec.tobytes()
-    size = dt.itemsize
-    return [raw[i * size:(i + 1) * size] for i in range(n)]
+    return Records(rec.tobytes(), dt.itemsize)
+
+
+class Records:
+    """Equal-size encoded messages in one buffer; ``records[i]`` is message i's bytes."""
+
+    def __init__(self, raw: bytes, size: int):
+        self.raw, self.size = raw, size
+
+    def __len__(self) -> int:
+        return len(self.raw) // self.size
+
+    def __getitem__(self, i: int) -> bytes:
+        return self.raw[i * self.size:(i + 1) * self.size]

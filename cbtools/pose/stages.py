@@ -45,8 +45,8 @@ def collect_stage(ctx: StageContext, cfg: CollectConfig) -> dict:
         stats = write_collection(w, rig, plan, rendered, streams, cfg.image_format, cfg.poses())
     wall = time.perf_counter() - start
     dropped = sum(int((~s.valid).sum()) for s in imus.values())
-    return {**stats, "size": cfg.size, "imu_dropped": dropped,
-            "frames_per_s": round(stats["frames"] / wall, 1)}
+    return {"frames": stats["frames"], "runs": stats["runs"], "imu": stats["imu"],
+            "imu_dropped": dropped, "frames_per_s": round(stats["frames"] / wall, 1)}
 
 
 @stage("annotate", config=AnnotateConfig, version="1")

@@ -37,6 +37,17 @@ class CeilingWorld:
             if info[12].decode() == robots.TOOL_LINK:
                 self.tool = i
         self.joints = [by_name[n] for n in robots.joint_names(robot)]
+        self.tile = None
+        self.new_tile()
+        self.scene = None
+        self.cell = None
+        self.set_cell(cell)
+
+    def new_tile(self) -> None:
+        """A fresh tile body (no contact history: every release starts from the same state)."""
+        pb = self.pb
+        if self.tile is not None:
+            pb.removeBody(self.tile, physicsClientId=self.cid)
         half = (np.asarray(C.TILE_SIZE) / 2).tolist()
         self.tile = pb.createMultiBody(
             TILE_MASS, pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=self.cid),
@@ -47,9 +58,6 @@ class CeilingWorld:
         # robot links never collide with the tile (it is held by the gripper)
         for link in range(-1, pb.getNumJoints(self.robot, physicsClientId=self.cid)):
             pb.setCollisionFilterPair(self.robot, self.tile, link, -1, 0, physicsClientId=self.cid)
-        self.scene = None
-        self.cell = None
-        self.set_cell(cell)
 
     def set_cell(self, cell: C.CellSpec) -> None:
         """(Re)build the static scene for `cell` (no-op when the boxes are unchanged)."""
@@ -123,10 +131,34 @@ class CeilingWorld:
         best = min(pts, key=lambda c: c[8])
         return float(best[8]), self.boxes[best[4]].name
 
-    def release(self, seconds: float = 1.0) -> np.ndarray:
-        """Let go of the tile and simulate `seconds`; returns where it comes to rest (7,)."""
-        pb = self.pb
-        pb.resetBaseVelocity(self.tile, [0, 0, 0], [0, 0, 0], physicsClientId=self.cid)
+
+def settle(pose: np.ndarray, boxes, seconds: float = 0.75) -> np.ndarray:
+    """Release the tile at `pose` (7,) among `boxes` and simulate `seconds`; its rest pose (7,).
+
+    Runs in a fresh pybullet client holding only the boxes within 1 m of the tile, so the
+    outcome depends on nothing but its inputs (no contact history, no body-id order)."""
+    import pybullet as pb
+
+    cid = pb.connect(pb.DIRECT)
+    try:
+        pb.setGravity(0, 0, -9.81, physicsClientId=cid)
+        pb.setTimeStep(1 / 240, physicsClientId=cid)
+        for b in boxes:
+            if np.linalg.norm(b.center[:2] - pose[:2]) - np.linalg.norm(b.half_extents[:2]) > 1.0:
+                continue
+            body = pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_BOX, halfExtents=b.half_extents.tolist(),
+                                                                 physicsClientId=cid),
+                                      basePosition=b.center.tolist(), physicsClientId=cid)
+            pb.changeDynamics(body, -1, lateralFriction=0.6, physicsClientId=cid)
+        half = (np.asarray(C.TILE_SIZE) / 2).tolist()
+        tile = pb.createMultiBody(TILE_MASS, pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half,
+                                                                     physicsClientId=cid),
+                                  basePosition=pose[:3].tolist(), baseOrientation=pose[3:7].tolist(),
+                                  physicsClientId=cid)
+        pb.changeDynamics(tile, -1, lateralFriction=0.6, physicsClientId=cid)
         for _ in range(int(seconds * 240)):
-            pb.stepSimulation(physicsClientId=self.cid)
-        return self.tile_pose()
+            pb.stepSimulation(physicsClientId=cid)
+        p, q = pb.getBasePositionAndOrientation(tile, physicsClientId=cid)
+        return np.r_[p, q]
+    finally:
+        pb.disconnect(cid)

@@ -46,6 +46,7 @@ class UrdfTree:
     """Links and joints of one URDF, in a parent-before-child order."""
 
     def __init__(self, urdf: str | Path):
+        self.path = Path(urdf)
         root = ET.parse(str(urdf)).getroot()
         self.name = root.get("name", "robot")
         self.links = [ln.get("name") for ln in root.findall("link")]

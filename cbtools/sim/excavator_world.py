@@ -52,7 +52,7 @@ class World:
         self.ground = self._body(p.createVisualShape(p.GEOM_BOX, halfExtents=[half, half, 0.05],
                                                      physicsClientId=self.cid), (0, 0, -0.05))
         self._label(self.ground, -1, LABEL_GROUND)
-        self.machine = p.loadURDF(str(self._urdf(rig)), useFixedBase=True, physicsClientId=self.cid)
+        self.machine = p.loadURDF(str(rig.machine.tree.path), useFixedBase=True, physicsClientId=self.cid)
         self._link_index = self._links(self.machine, rig.machine.prefix)
         for i, name in enumerate(rig.links):
             if name in self._link_index:
@@ -64,7 +64,7 @@ class World:
         self.cam_arm = None
         if rig.camera_arm is not None:
             b = rig.camera_arm.base
-            self.cam_arm = p.loadURDF(str(self._urdf(rig)), b[:3, 3].tolist(), self._quat(b),
+            self.cam_arm = p.loadURDF(str(rig.camera_arm.tree.path), b[:3, 3].tolist(), self._quat(b),
                                       useFixedBase=True, physicsClientId=self.cid)
             for idx in self._links(self.cam_arm, "").values():
                 self._label(self.cam_arm, idx, LABEL_CAMERA_ARM)
@@ -77,9 +77,6 @@ class World:
         self._light: dict = {}
 
     # -- setup helpers --------------------------------------------------------------------
-    def _urdf(self, rig: Rig) -> Path:
-        return RIG_DIR / "excavator.urdf" if rig.name == "excavator" else _kr120()
-
     def _body(self, visual: int, pos, orn=(0, 0, 0, 1)) -> int:
         return self.p.createMultiBody(0, -1, visual, list(pos), list(orn), physicsClientId=self.cid)
 
@@ -188,8 +185,3 @@ class World:
     def close(self) -> None:
         self.p.disconnect(physicsClientId=self.cid)
         self._tmp.cleanup()
-
-
-def _kr120() -> Path:
-    from cbtools.sim.robots import urdf_path
-    return urdf_path("kr120")

@@ -11,7 +11,10 @@ loopback address (127.0.0.x) where that port is free.
 from __future__ import annotations
 
 import collections
+import contextlib
 import ctypes
+import os
+import sys
 import threading
 import time
 from typing import Callable
@@ -89,7 +92,23 @@ class AdsLink(Link):
                     self.conn.release_handle(h)
         except self._pyads.ADSError:
             pass
-        self.conn.close()
+        with _quiet_stderr():                        # adslib logs every closed socket on fd 2
+            self.conn.close()
+            time.sleep(0.01)
+
+
+@contextlib.contextmanager
+def _quiet_stderr():
+    sys.stderr.flush()
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
 
 
 class StandInPlc:
@@ -102,7 +121,7 @@ class StandInPlc:
     def __init__(self, on_command: Callable[[bytes, int], None], ip: str | None = None,
                  command_var: str = ADS_COMMAND_VAR, state_var: str = ADS_STATE_VAR) -> None:
         from pyads import constants
-        from pyads.testserver import AdsTestServer, AdvancedHandler, PLCVariable
+        from pyads.testserver import AdvancedHandler, PLCVariable
 
         class _Inbox(PLCVariable):
             def write(self, value: bytes, request=None) -> None:

@@ -99,7 +99,6 @@ class Chain:
         q = np.asarray(q, dtype=np.float64)
         if q.ndim == 1:
             return self._frames(q)[-1]
-        single = False
         T = np.broadcast_to(np.eye(4), (len(q), 4, 4)).copy()
         for j in self.joints:
             T = T @ j.origin
@@ -138,28 +137,21 @@ class Chain:
         return self.fk(np.atleast_2d(q))[:, :3, 3]
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Geometric Jacobian (6, 7) of tool0 in the root frame; zero columns for unused slots."""
-        q = np.asarray(q, dtype=np.float64)
-        T = np.eye(4)
-        axes, kinds = [], []
-        for j in self.joints:
-            T = T @ j.origin
-            if j.kind == "revolute":
-                axes.append((j.slot, T[:3, :3] @ j.axis, T[:3, 3].copy(), "r"))
-                M = np.eye(4); M[:3, :3] = _rot(j.axis, q[j.slot])
-                T = T @ M
-            elif j.kind == "prismatic":
-                axes.append((j.slot, T[:3, :3] @ j.axis, T[:3, 3].copy(), "p"))
-                M = np.eye(4); M[:3, 3] = q[j.slot] * j.axis
-                T = T @ M
-        p = T[:3, 3]
+        """Geometric Jacobian (6, 7) of tool0 in the root frame; zero columns for unused slots.
+
+        A joint's own rotation leaves its axis and origin fixed, so both can be read from
+        the frame after the joint: z = R_i axis_i, o = p_i.
+        """
+        frames = self._frames(np.asarray(q, dtype=np.float64))
+        p = frames[-1][:3, 3]
         J = np.zeros((6, N_SLOTS))
-        for slot, z, o, kind in axes:
-            if kind == "r":
-                J[:3, slot] = np.cross(z, p - o)
-                J[3:, slot] = z
-            else:
-                J[:3, slot] = z
+        for j, T in zip(self.joints, frames):
+            z = T[:3, :3] @ j.axis
+            if j.kind == "revolute":
+                J[:3, j.slot] = np.cross(z, p - T[:3, 3])    # v = z x (p_ee - o)
+                J[3:, j.slot] = z
+            elif j.kind == "prismatic":
+                J[:3, j.slot] = z
         return J
 
     def ik(self, target: np.ndarray, seed: np.ndarray, *, iters: int = 100, tol: float = 1e-6,

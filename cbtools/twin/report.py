@@ -31,13 +31,13 @@ def _messages(run) -> dict:
     s = run.stats or {}
     cmd_rx = run.latency.get(C.DIR_COMMAND, np.zeros((0, 3)))
     out = {}
-    sent = s.get("commands_sent", run.command_count)
+    sent = s.get("commands_sent", run.command_count or None)   # None: inferred from the seq range
     if len(cmd_rx) or s.get("commands_received", -1) >= 0:
         out["command"] = message_counts(cmd_rx[:, 0], sent=sent, malformed=s.get("malformed_command", 0))
         out["command"]["refused"] = int(s.get("refused_command", 0))
     else:                                            # a real PLC: only its acknowledgements are known
         acks = run.latency.get(C.DIR_ROUNDTRIP, np.zeros((0, 3)))[:, 0]
-        out["command"] = {"sent": int(sent), "received": None, "lost": None, "duplicated": None,
+        out["command"] = {"sent": int(sent or 0), "received": None, "lost": None, "duplicated": None,
                           "out_of_order": None, "malformed": None, "acknowledged": int(len(np.unique(acks)))}
     st_rx = run.latency.get(C.DIR_STATE, np.zeros((0, 3)))
     sampled = bool(s.get("state_sampled", False))

@@ -3,6 +3,7 @@ sends each command over the chosen transport to the physical module (a separate 
 or a real PLC / robot), receives its measured joints, and keeps everything on one clock."""
 from __future__ import annotations
 
+import collections
 import os
 import select
 import subprocess
@@ -54,6 +55,8 @@ class TwinRunner:
         self.ch = chain(cfg.robot)
         self.plan = plan
         self.codec = get_codec(cfg.codec) if cfg.transport == "mqtt" else LosslessCodec()
+        slack = np.where(np.arange(C.N_SLOTS) == C.E1_INDEX, 1e-4, 1e-3)   # rad / m beyond the limits
+        self._state_lo, self._state_hi = self.ch.lower - slack, self.ch.upper + slack
         self.lock = threading.Lock()
         self.phys_q: np.ndarray | None = None
         self.phys_t: int | None = None
@@ -62,7 +65,7 @@ class TwinRunner:
         self.rx_seq: list[int] = []
         self.rx_sent: list[int] = []
         self.rt: list[tuple[int, int, int]] = []
-        self.sent_at: dict[int, int] = {}
+        self.sent_at: collections.deque[tuple[int, int]] = collections.deque()   # (seq, sent_ns) not yet acked
         self.last_ack = -1
         self.malformed_state = 0
         self.refused_plan = 0
@@ -81,6 +84,12 @@ class TwinRunner:
                 self.malformed_state += 1
                 self.faults.append((received_ns, f"malformed state frame: {e}"))
             return
+        bad = limits_violation(f.joints, self._state_lo, self._state_hi, C.FRAME_JOINTS)
+        if bad is not None:                          # a sensor glitch is not the robot's pose
+            with self.lock:
+                self.malformed_state += 1
+                self.faults.append((received_ns, f"out-of-range state frame {f.seq}: {bad}"))
+            return
         with self.lock:
             self.phys_q = np.asarray(f.joints)
             self.phys_t = received_ns
@@ -90,9 +99,10 @@ class TwinRunner:
             self.rx_sent.append(f.sent_ns)
             if f.ack > self.last_ack:
                 self.last_ack = f.ack
-                sent = self.sent_at.pop(f.ack, None)
-                if sent is not None:
-                    self.rt.append((f.ack, sent, received_ns))
+                while self.sent_at and self.sent_at[0][0] <= f.ack:   # older ones were overtaken
+                    seq, sent = self.sent_at.popleft()
+                    if seq == f.ack:
+                        self.rt.append((seq, sent, received_ns))
 
     # -- set-up --------------------------------------------------------------------------------
     def _spawn_peer(self, extra: list[str]) -> str:
@@ -137,7 +147,6 @@ class TwinRunner:
 
     # -- the control loop ----------------------------------------------------------------------
     def run(self, on_tick=None) -> TwinRecording:
-        c = self.cfg
         switch = sys.getswitchinterval()
         sys.setswitchinterval(2e-4)                  # receive threads get the GIL promptly
         try:
@@ -168,6 +177,7 @@ class TwinRunner:
             with self.lock:
                 pq, pt = self.phys_q, self.phys_t
             cmd = pb.tick(now, pq, pt)
+            vt.append(now); vq.append(cmd.copy())    # the virtual robot executes theta_next
             if pb.done and c.duration > 0:           # repeat the plan for the duration
                 pb.index = 0
             bad = limits_violation(cmd, self.ch.lower, self.ch.upper, C.FRAME_JOINTS)
@@ -177,11 +187,10 @@ class TwinRunner:
                 sent_ns = time.monotonic_ns()
                 payload = self.codec.encode(Frame(seq, sent_ns, -1, tuple(cmd.tolist())))
                 with self.lock:
-                    self.sent_at[seq] = sent_ns
+                    self.sent_at.append((seq, sent_ns))
                 accepted = self.link.send(payload)
                 ct.append(sent_ns); cs.append(seq); cq.append(cmd); ok.append(accepted)
                 seq += 1
-            vt.append(now); vq.append(pb.virtual.copy())
             self.link.poll()
             if on_tick is not None:
                 on_tick(tick, self)

@@ -89,7 +89,7 @@ def _write_json(ctx: StageContext, topic: str, obj, t_ns: int) -> None:
 @stage("twin-analyze", config=TwinAnalyzeConfig, version="1")
 def twin_analyze(ctx: StageContext, cfg: TwinAnalyzeConfig) -> dict:
     from cbtools.twin.logio import load_run
-    from cbtools.twin.report import analyze_run, render_single
+    from cbtools.twin.report import render_single
 
     if len(ctx.inputs) != 1:
         raise BadInput("twin-analyze takes exactly one log")

@@ -1,8 +1,7 @@
 """Rerun drawing of the LfD types: the generalized cylinder as a mesh with its directrix, the
-demonstrations it holds, the insertion point and the critical orientations.
-
-Trajectories and demos as PoseStamped streams are drawn by Rerun's own MCAP loader; the GC
-message also carries the aligned demos, drawn here as line strips beside the tube.
+demonstrations it holds, the insertion point and the critical orientations; and, as an extra
+to Rerun's own PoseStamped poses, the paths of `/demos/*/ee_pose`, `/aligned/*/ee_pose` and
+`/trajectory/ee_pose`.
 """
 
 from __future__ import annotations
@@ -65,3 +64,27 @@ def draw_gc(rr, entity: str, msg, log_time_ns: int) -> None:
                rr.Boxes3D(centers=directrix[crit[sel]], half_sizes=[[0.05, 0.05, 0.002]] * len(sel),
                           quaternions=[rr.Quaternion(xyzw=q) for q in quats[sel]],
                           colors=[CRITICAL_RGB]))
+
+
+PATH_RGB = {"demos": (160, 160, 160), "aligned": DEMO_RGB, "trajectory": (60, 230, 90)}
+PATH_CHUNK = 20  # poses per logged piece of path
+_pending: dict[str, tuple[int, list[list[float]]]] = {}
+
+
+@renderer("geometry_msgs/msg/PoseStamped")
+def draw_lfd_path(rr, entity: str, msg, log_time_ns: int) -> None:
+    """Demos, aligned demos and trajectories as paths growing over time (Rerun's own loader
+    shows each PoseStamped as a pose only): a piece of line every PATH_CHUNK poses, joined to
+    the previous piece. The last < PATH_CHUNK poses of a stream have no end hook to flush them."""
+    kind = entity.strip("/").split("/")[0]
+    if kind not in PATH_RGB or not entity.endswith("ee_pose"):
+        return
+    p = msg.pose.position
+    last_t, pts = _pending.get(entity, (log_time_ns, []))
+    if last_t > log_time_ns:  # the same topic again, from another log
+        pts = []
+    pts.append([p.x, p.y, p.z])
+    if len(pts) > PATH_CHUNK:
+        rr.log(entity + "/path", rr.LineStrips3D([pts], colors=[PATH_RGB[kind]], radii=[0.002]))
+        pts = pts[-1:]
+    _pending[entity] = (log_time_ns, pts)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cbtools.pose.constants import (SKELETON, TOPIC_IMAGE, VIS_OCCLUDED,
+from cbtools.pose.constants import (KEYPOINTS, SKELETON, TOPIC_IMAGE, VIS_OCCLUDED,
                                     VIS_OUTSIDE, VIS_VISIBLE)
 from cbtools.view.registry import renderer
 
@@ -62,3 +62,62 @@ def draw_occlusion(rr, entity: str, msg, log_time_ns: int) -> None:
                                                       colors=(255, 0, 255)))
     else:
         rr.log(TOPIC_IMAGE + "/occlusion", rr.Clear(recursive=False))
+
+
+def _imu_frames() -> dict[str, str]:
+    """IMU frame -> body (cabin, boom, stick, bucket) for every rig."""
+    from cbtools.sim.excavator import MACHINES, make_rig
+
+    out = {}
+    for m in MACHINES:
+        out.update({frame: body for body, frame in make_rig(m).imu_frames.items()})
+    return out
+
+
+_IMU_FRAMES: dict[str, str] = {}
+PLOTS = "/plots/imu_vs_truth"
+
+
+def _angles(q) -> tuple[float, float]:
+    """world_q_body (x, y, z, w) -> (yaw, pitch) in degrees (ZYX)."""
+    from scipy.spatial.transform import Rotation
+
+    yaw, pitch, _ = Rotation.from_quat(q).as_euler("ZYX", degrees=True)
+    return float(yaw), float(pitch)
+
+
+@renderer("sensor_msgs/msg/Imu")
+def draw_imu_angles(rr, entity: str, msg, log_time_ns: int) -> None:
+    """Yaw and pitch of a rig IMU's orientation output, beside the truth from /tf."""
+    if not _IMU_FRAMES:
+        _IMU_FRAMES.update(_imu_frames())
+    body = _IMU_FRAMES.get(msg.header.frame_id)
+    if body is None:
+        return
+    o = msg.orientation
+    yaw, pitch = _angles([o.x, o.y, o.z, o.w])
+    rr.log(f"{PLOTS}/{body}/yaw/imu", rr.Scalars(yaw))
+    rr.log(f"{PLOTS}/{body}/pitch/imu", rr.Scalars(pitch))
+
+
+@renderer("tf2_msgs/msg/TFMessage")
+def draw_truth_angles(rr, entity: str, msg, log_time_ns: int) -> None:
+    """Truth yaw and pitch of every IMU-carrying link, at each trigger of a pose log."""
+    from scipy.spatial.transform import Rotation
+
+    if not any(ts.child_frame_id == KEYPOINTS[0] for ts in msg.transforms):
+        return  # not a pose-dataset TF tree
+    if not _IMU_FRAMES:
+        _IMU_FRAMES.update(_imu_frames())
+    edges = {ts.child_frame_id: ts for ts in msg.transforms}
+    for frame, body in _IMU_FRAMES.items():
+        if frame not in edges:
+            continue
+        R, f = Rotation.identity(), frame
+        while f in edges:
+            r = edges[f].transform.rotation
+            R = Rotation.from_quat([r.x, r.y, r.z, r.w]) * R
+            f = edges[f].header.frame_id
+        yaw, pitch = _angles(R.as_quat())
+        rr.log(f"{PLOTS}/{body}/yaw/truth", rr.Scalars(yaw))
+        rr.log(f"{PLOTS}/{body}/pitch/truth", rr.Scalars(pitch))

@@ -82,11 +82,12 @@ def test_orientation_sign_does_not_matter():
 
 
 def test_warp_onto_reference_phase():
-    demos = insertion_demos(2)
+    demos = insertion_demos(3)
     res = align_demos(demos, epsilon=0.001, n=150)
-    out = warp_onto(res.aligned[0], res.resampled[1])
+    other = (res.reference + 1) % 3
+    out = warp_onto(res.aligned[res.reference], res.resampled[other])
     assert out.shape == (150, 7)
-    assert np.allclose(out, res.aligned[1]) or res.reference != 0
+    assert np.allclose(out, res.aligned[other])  # the same warp align_demos made
 
 
 @pytest.mark.parametrize("bad, match", [

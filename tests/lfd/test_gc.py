@@ -166,3 +166,21 @@ def test_bad_input():
     d[1, 5, 0] = np.nan
     with pytest.raises(ValueError, match="NaN or infinite"):
         build_gc(d)
+
+
+def test_hull_orders_match_scipy_convex_hull():
+    from scipy.spatial import ConvexHull
+
+    from cbtools.lfd.gc_sections import hull_orders
+
+    rng = np.random.default_rng(7)
+    for m in (3, 4, 6, 12):
+        pts = rng.normal(size=(50, m, 2))
+        order, size = hull_orders(pts)
+        for s in range(50):
+            want = list(ConvexHull(pts[s]).vertices)  # counter-clockwise
+            got = order[s, :size[s]].tolist()
+            k = want.index(got[0])
+            assert got == want[k:] + want[:k]
+    order, size = hull_orders(np.array([[[0, 0], [1, 0], [2, 0.0]]]))  # collinear: a segment
+    assert order[0, :size[0]].tolist() == [0, 2]

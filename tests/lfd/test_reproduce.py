@@ -134,3 +134,14 @@ def test_bad_arguments(ins_gc):
         reproduce(ins_gc, ins_gc.directrix[0], method="gcx")
     with pytest.raises(ValueError, match="not finite"):
         reproduce(ins_gc, [np.nan, 0, 0])
+
+
+def test_start_just_off_first_plane_keeps_its_ratio(ins_gc):
+    rng = np.random.default_rng(6)
+    p = sample_section_point(ins_gc, 0, rng, 0.8)
+    eta = ins_gc.locate(p).eta
+    step = np.linalg.norm(np.diff(ins_gc.directrix, axis=0), axis=1).max()
+    off = p - 2 * step * ins_gc.frames[0][:, 2]  # before S_0 (no plane holds it), within the radius
+    r = reproduce_detail(ins_gc, off, coplanar_tol=3 * step)
+    assert r.case == "coplanar" and r.eta == pytest.approx(eta, rel=1e-6)
+    assert np.allclose(r.trajectory[0, :3], off)

@@ -7,6 +7,7 @@ import pytest
 
 from cbtools.errors import BadInput
 from cbtools.lfd.gc_msg import POSE_TYPE, pose_msg
+from cbtools.lfd.stages_algo import POSE_COLS
 from cbtools.log import LogReader, LogWriter, read_frame
 from cbtools.stage import run_stage
 from lfd_synth import insertion_demos, write_demos_log
@@ -44,6 +45,16 @@ def test_gc_message_round_trip(chain):
     assert info["demo_names"] == ["d0", "d1", "d2"]
     assert np.allclose(np.linalg.det(gc.frames), 1.0)
     assert gc.insertion_index in set(gc.critical_indices.tolist())
+    # The message holds the whole GC: reproducing from it equals reproducing from the core's.
+    from cbtools.lfd.gc import build_gc
+    from cbtools.lfd.reproduce import reproduce
+
+    aligned = np.stack([read_frame(chain / "aligned.mcap", f"/aligned/d{i}/ee_pose")
+                        .select(POSE_COLS).to_numpy() for i in range(3)])
+    core = build_gc(aligned, object_size=(0.3, 0.3, 0.01))
+    assert np.allclose(core.frames, gc.frames, atol=1e-12) and np.array_equal(core.radii, gc.radii)
+    p0 = gc.directrix[0] + [0.3, 0.0, -0.1]
+    assert np.allclose(reproduce(core, p0, [0.5, 0, 1]), reproduce(gc, p0, [0.5, 0, 1]), atol=1e-9)
 
 
 def test_reproduce_with_target_and_info(chain):
@@ -100,6 +111,22 @@ def test_bad_input_names_file_topic_field(tmp_path, case, match):
 def test_cli_exit_code_and_view(chain, tmp_path, cli):
     r = cli("gc", chain / "demos.mcap", "--topic", "/demos/*/ee_pose", "-o", tmp_path / "x.mcap")
     assert r.returncode == 2 and "not aligned" in r.stderr and "Traceback" not in r.stderr
-    r = cli("view", chain / "gc.mcap", "--save", tmp_path / "gc.rrd")
+    r = cli("view", chain / "gc.mcap", chain / "aligned.mcap", "--save", tmp_path / "gc.rrd")
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "gc.rrd").stat().st_size > 10_000
+
+
+def test_refine_stage_with_a_users_demonstration(chain, tmp_path):
+    run_stage("reproduce", [chain / "gc.mcap"], tmp_path / "t.mcap", {"method": "gco"}, seed=0)
+    scene = tmp_path / "scene.json"  # a duct across the way up
+    scene.write_text(json.dumps([{"lo": [-0.15, -0.4, 0.45], "hi": [0.15, 0.0, 0.55]}]))
+    new = insertion_demos(1, n_raw=(400,), seed=9)[0]
+    new[:, 0] += 0.4 * np.clip((0.8 - new[:, 2]) / 0.1, 0.0, 1.0)  # the person goes round it
+    one_channel_log(tmp_path / "person.mcap", new)
+    res = run_stage("refine", [tmp_path / "t.mcap", tmp_path / "person.mcap"], tmp_path / "r.mcap",
+                    {"cell_file": str(scene), "epsilon": 0.0005})
+    assert res["refined"] and res["collides_before"] and not res["collides_after"]
+    with LogReader(tmp_path / "r.mcap") as r:
+        assert r.topics() == ["/refine/gc", "/refine/result", "/trajectory/ee_pose"]
+    traj = read_frame(tmp_path / "r.mcap", "/trajectory/ee_pose")
+    assert traj["pose_position_x"].max() > 0.35  # it went round

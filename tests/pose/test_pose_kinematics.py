@@ -66,3 +66,16 @@ def test_cycle_is_smooth_and_ends_where_it_starts():
     assert set(cycle.phase(t)) == {"dig", "swing", "unload"}
     assert abs(dump - dig) > 1.0
     assert len(KEYPOINTS) == 4
+
+
+def test_shards_give_the_same_log_on_one_or_two_processes(tmp_path):
+    from cbtools.log.compare import compare_logs
+    from cbtools.stage import run_stage
+
+    params = dict(machine="kuka-bucket", frames=12, triggers=4, size=32, imu_rate=10.0, randomize=True)
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    run_stage("collect-excavator", [], a, {**params, "workers": 1}, seed=9)
+    run_stage("collect-excavator", [], b, {**params, "workers": 2}, seed=9)
+    problems = compare_logs(a, b, 0.0)
+    # only the recorded parameters differ (workers); every message is identical
+    assert len(problems) == 1 and problems[0].startswith("provenance params") and "workers" in problems[0]

@@ -27,5 +27,8 @@ def test_small_dataset_pipeline_and_view(tmp_path, cli):
     rerun = shutil.which("rerun", path=str(Path(sys.executable).parent))
     if rerun:  # the rerun CLI ships with rerun-sdk: check the overlay entities exist
         out = subprocess.run([rerun, "rrd", "print", str(rrd)], capture_output=True, text=True, timeout=120)
+        text = out.stdout + out.stderr
         for part in ("keypoints", "skeleton", "bbox"):
-            assert f"{C.TOPIC_IMAGE_COMPRESSED}/annotation/{part}" in out.stdout + out.stderr
+            assert f"{C.TOPIC_IMAGE_COMPRESSED}/annotation/{part}" in text
+        for series in ("boom/pitch/imu", "boom/pitch/truth", "bucket/yaw/imu"):
+            assert f"/plots/imu_vs_truth/{series}" in text

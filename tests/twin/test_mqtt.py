@@ -13,6 +13,17 @@ from cbtools.twin.mqtt import MqttLink
 from cbtools.twin.planner import experiment_plan
 from cbtools.twin.runner import run_session
 from cbtools.twin.transport import TransportError, free_port
+from twin_brokers import MOSQUITTO, Mosquitto
+
+
+@pytest.fixture
+def mosquitto(tmp_path):
+    if MOSQUITTO is None:
+        pytest.skip("mosquitto is not installed (apt-get install mosquitto; .ci/run does)")
+    m = Mosquitto(tmp_path)
+    m.start()
+    yield m
+    m.stop()
 
 
 @pytest.mark.parametrize("qos", [0, 1])
@@ -88,13 +99,15 @@ def test_malformed_and_out_of_range_frames_are_counted_never_applied(mosquitto):
             evil.publish(cmd_topic, b"garbage").wait_for_publish()
             evil.publish(cmd_topic, codec.encode(Frame(10**6, 0, -1, tuple(bad_pose)))).wait_for_publish()
             evil.publish(st_topic, b"+nan").wait_for_publish()
+            evil.publish(st_topic, codec.encode(Frame(10**6, 0, -1, tuple(bad_pose)))).wait_for_publish()
 
     try:
         rec = run_session(cfg, _plan(rate), on_tick=inject)
     finally:
         evil.loop_stop(); evil.disconnect()
     s = rec.stats
-    assert s["malformed_command"] == 1 and s["refused_command"] == 1 and s["malformed_state"] == 1
-    assert np.all(rec.physical_q[:, 1] <= ch.upper[1] + 1e-9)   # never applied
+    assert s["malformed_command"] == 1 and s["refused_command"] == 1 and s["malformed_state"] == 2
+    assert np.all(rec.physical_q[:, 1] <= ch.upper[1] + 1e-9)   # never applied, never shown
     assert any("refused" in text for _, text in rec.faults)
     assert any("malformed state" in text for _, text in rec.faults)
+    assert any("out-of-range state" in text for _, text in rec.faults)

@@ -2,9 +2,11 @@
 import json
 import os
 import signal
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
-import pytest
 
 from cbtools.log import LogReader, LogWriter, stamp
 from cbtools.twin import constants as C
@@ -39,6 +41,16 @@ def test_run_then_analyze_json(cli, tmp_path):
     assert raw["lag_ms"] == 0 and raw["joints"]["A1"]["avg"] > res["joints"]["A1"]["avg"]
     text = cli("twin", "analyze", out).stdout
     assert "Average Error" in text and "latency (ms)" in text
+    # the views: joint plots for both arms, stick arms in 3D, latency over time
+    rrd = tmp_path / "run.rrd"
+    v = cli("view", out, "--save", rrd)
+    assert v.returncode == 0, v.stderr
+    rerun = Path(sys.executable).parent / "rerun"
+    printed = subprocess.run([str(rerun), "rrd", "print", str(rrd)], capture_output=True, text=True,
+                             timeout=120).stdout
+    for entity in ("/twin/joints/A1/virtual", "/twin/joints/E1/physical", "/twin/arms/virtual",
+                   "/twin/arms/physical", "/twin/latency/command_ms", "/twin/stats/summary"):
+        assert f" - {entity} " in printed, entity
 
 
 def test_unreachable_broker_exits_2_naming_it(cli, tmp_path):

@@ -1,5 +1,6 @@
-"""Real brokers for the twin tests: a mosquitto on a free loopback port (skipped when the
-binary is missing; .ci/run installs it)."""
+"""A real mosquitto on a free loopback port for the twin tests (.ci/run installs mosquitto).
+
+Not a conftest.py: tests/test_golden.py imports the top-level `conftest` by name."""
 from __future__ import annotations
 
 import shutil
@@ -7,8 +8,6 @@ import socket
 import subprocess
 import time
 from pathlib import Path
-
-import pytest
 
 from cbtools.twin.transport import Address, free_port
 
@@ -41,13 +40,3 @@ class Mosquitto:
             self.proc.terminate()
             self.proc.wait(5)
             self.proc = None
-
-
-@pytest.fixture
-def mosquitto(tmp_path):
-    if MOSQUITTO is None:
-        pytest.skip("mosquitto is not installed (apt-get install mosquitto; .ci/run does)")
-    m = Mosquitto(tmp_path)
-    m.start()
-    yield m
-    m.stop()

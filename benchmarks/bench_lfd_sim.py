@@ -1,0 +1,54 @@
+"""Speed of the simulated LfD cell: collect 12 demonstrations, IK of a 1,500-waypoint
+trajectory (target < 2 s), and evaluate throughput (trials/s) on 1 and 2 processes.
+
+    .venv/bin/python benchmarks/bench_lfd_sim.py [--trials 12]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=12, help="trials per evaluate measurement")
+    args = ap.parse_args()
+
+    import torch
+
+    from cbtools.lfd import collect, evaluate as E, ik
+    from cbtools.sim import ceiling as C
+
+    t = time.perf_counter()
+    demos = collect.collect_demos(seed=0)
+    print(f"collect-demos: 12 demonstrations ({sum(len(d.t_ns) for d in demos)} samples) "
+          f"in {time.perf_counter() - t:.2f} s")
+
+    torch.set_num_threads(1)
+    solver = ik.IKSolver()
+    d = demos[4]
+    poses = C.tool_from_tile(d.poses[np.linspace(0, len(d.poses) - 1, 1500).round().astype(int)])
+    solver.solve(poses[:50])                                          # warm-up
+    times = []
+    for _ in range(3):
+        t = time.perf_counter()
+        res = solver.solve(poses)
+        times.append(time.perf_counter() - t)
+    print(f"ik: 1500 waypoints in {np.median(times):.3f} s (median of 3, 1 thread; target < 2 s), "
+          f"reachable {res.reachable.mean():.0%}, max error {1000 * res.pos_err.max():.3f} mm")
+
+    cell = C.site(d.target)
+    trials = [E.Trial("gco", k, cell, res.q) for k in range(args.trials)]
+    for procs in (1, 2):
+        t = time.perf_counter()
+        out = E.evaluate_trials(trials, E.EvalConfig(processes=procs))
+        dt = time.perf_counter() - t
+        print(f"evaluate: {len(out)} trials of 1500 waypoints on {procs} process(es): "
+              f"{len(out) / dt:.2f} trials/s ({sum(r.success for r in out)} succeeded)")
+
+
+if __name__ == "__main__":
+    main()

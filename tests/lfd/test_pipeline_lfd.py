@@ -1,0 +1,123 @@
+"""End to end: the CI variant of the ceiling-tile pipeline, its table, its view; CLI bad input."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cbtools.lfd import sim_names as N
+from cbtools.log import LogReader, read_frame
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    from conftest import run_cli
+
+    out = tmp_path_factory.mktemp("lfd")
+    res = run_cli("run", ROOT / "pipelines" / "ceiling_tile_lfd_small.toml", "--out", out, "--quiet")
+    assert res.returncode == 0, res.stderr
+    return out, res.stdout
+
+
+def test_pipeline_prints_the_papers_table(run_dir):
+    _, stdout = run_dir
+    assert "Table 3.4" in stdout and "Table 3.5" in stdout
+    for row in ("GCO (several critical orientations)", "GCO (one critical orientation)", "GCOT", "GCT"):
+        assert row in stdout
+
+
+def test_experiment_log_holds_every_trial(run_dir):
+    out, _ = run_dir
+    log = out / "experiment.mcap"
+    with LogReader(log) as r:
+        counts = {c.topic: c.count for c in r.channels()}
+        prov = r.provenance()
+        table = [m.msg.data for m in r.messages(N.TABLE_TOPIC)]
+    # small protocol: 3 GCs x 4 starts; 2 starts x 3 targets
+    for m, n in (("gc", 12), ("gco1", 12), ("gco", 12), ("gct", 6), ("gcot", 6)):
+        assert counts[N.TRIAL_TOPIC.format(method=m)] == n
+        assert counts[N.SUMMARY_TOPIC.format(method=m)] == 1
+    assert prov["stage"] == "lfd-experiment" and prov["params"]["starts"] == 4
+    assert table and "GCOT" in table[0]
+    gco = read_frame(log, "/trials/gco/result")
+    assert gco["success"].mean() >= 0.9
+    gcot = read_frame(log, "/trials/gcot/result")
+    assert gcot["refined"].sum() >= 1             # target (3, 1) has a duct beside it
+    assert gcot["success"].mean() >= 0.8
+    gc = read_frame(log, "/trials/gc/result")
+    # whatever GC scores, every failure says why
+    assert set(gc.filter(~gc["success"])["failure_reason"].to_list()) <= {"collision", "threshold", "unreachable"}
+    summ = read_frame(log, "/trials/gco/summary")
+    row = summ.row(0, named=True)
+    assert row["successes"] + row["collisions"] + row["threshold"] + row["unreachable"] == row["trials"]
+
+
+def test_single_cell_chain_succeeds(run_dir):
+    out, _ = run_dir
+    trial = read_frame(out / "cell_trial.mcap", "/trials/gco/result")
+    assert trial["success"].to_list() == [True]
+    joints = read_frame(out / "cell_joints.mcap", "/trajectory/joint_states")
+    assert len(joints) == 1500
+    demos = read_frame(out / "demos.mcap", "/demos/cell2_0_0/ee_pose")
+    assert 2000 <= len(demos) <= 6000 and set(demos["header_frame_id"]) == {"world"}
+
+
+def test_view_of_the_trials(run_dir, tmp_path):
+    from conftest import run_cli
+
+    out, _ = run_dir
+    rrd = tmp_path / "trials.rrd"
+    res = run_cli("view", out / "experiment.mcap", "--save", rrd)
+    assert res.returncode == 0, res.stderr
+    assert rrd.stat().st_size > 10_000
+
+
+def test_trials_are_coloured_by_outcome():
+    from cbtools.view import lfd_sim
+
+    class Rec:
+        def __init__(self):
+            self.calls = []
+
+        def log(self, path, item):
+            self.calls.append((path, item))
+
+        def __getattr__(self, name):
+            import rerun
+
+            return getattr(rerun, name)
+
+    class P:
+        def __init__(self, x, y, z):
+            self.x, self.y, self.z = x, y, z
+
+    class Msg:
+        trial, success, failure_reason = 7, False, "collision"
+        start, target, target_cell = P(1.0, 0.0, 1.6), P(1.2, 0.0, 2.205), [2, 0]
+
+    rec = Rec()
+    lfd_sim.draw_trial(rec, "/trials/gc/result", Msg(), 0)
+    paths = [p for p, _ in rec.calls]
+    assert "/trials/gc/result/7/path" in paths and "/trials/gc/result/7/start" in paths
+    start = dict(rec.calls)["/trials/gc/result/7/start"]
+    colors = np.asarray(start.colors.as_arrow_array().to_pylist())
+    assert colors.size and lfd_sim.outcome_color("collision") != lfd_sim.outcome_color("")
+
+
+def test_cli_bad_inputs(tmp_path):
+    from conftest import run_cli
+
+    res = run_cli("collect-demos", "-o", tmp_path / "d.mcap", "--targets", "9,9")
+    assert res.returncode == 2 and "outside the grid" in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "d.mcap").exists() and not (tmp_path / "d.mcap.partial").exists()
+    res = run_cli("collect-demos", "-o", tmp_path / "d.mcap", "--targets", "2;0")
+    assert res.returncode == 2 and "IX,IY" in res.stderr
+    res = run_cli("ik", ROOT / "fixtures" / "ik" / "golden.mcap", "-o", tmp_path / "j.mcap")
+    assert res.returncode == 2 and "no PoseStamped topic matches" in res.stderr
+    res = run_cli("evaluate", ROOT / "fixtures" / "ik" / "golden.mcap", "-o", tmp_path / "t.mcap",
+                  "--method", "gco", "--min-success", "90")
+    assert res.returncode == 1 and "below --min-success" in res.stderr   # /far is unreachable
+    far = read_frame(tmp_path / "t.mcap", "/trials/gco/result")
+    assert sorted(far["failure_reason"].to_list()) == ["", "unreachable"]

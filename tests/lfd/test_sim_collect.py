@@ -1,0 +1,97 @@
+"""The scripted expert: variability within the stated bounds, collision-free, deterministic."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from cbtools.errors import BadInput
+from cbtools.lfd import collect
+from cbtools.sim import ceiling as C
+
+
+@pytest.fixture(scope="module")
+def demos():
+    return collect.collect_demos(seed=0)
+
+
+def test_twelve_demos_with_human_variability(demos):
+    assert len(demos) == 12
+    assert sorted({d.target for d in demos}) == sorted(C.DEMO_TARGETS)
+    counts = [len(d.t_ns) for d in demos]
+    assert all(2000 <= c <= 6000 for c in counts) and len(set(counts)) == 12
+    durations = [(d.t_ns[-1] - d.t_ns[0]) / 1e9 for d in demos]
+    assert np.std(durations) > 0.5                       # different speeds and pauses
+    for d in demos:
+        assert np.all(np.diff(d.t_ns) >= 0)
+        np.testing.assert_allclose(np.linalg.norm(d.poses[:, 3:], axis=1), 1.0, atol=1e-9)
+    # recorded one after another on one clock
+    starts = [d.t_ns[0] for d in demos]
+    assert starts == sorted(starts) and all(a[-1] < b[0] for a, b in zip([d.t_ns for d in demos][:-1],
+                                                                         [d.t_ns for d in demos][1:]))
+
+
+def test_idle_pauses_are_recorded(demos):
+    # an idle human: stretches of at least 0.3 s in which the tile moves less than 1 cm
+    found = 0
+    for d in demos:
+        t = d.t_ns / 1e9
+        for i in range(0, len(t) - 1, 50):
+            j = np.searchsorted(t, t[i] + 0.3)
+            if j < len(t) and np.linalg.norm(d.poses[j, :3] - d.poses[i, :3]) < 0.01:
+                found += 1
+                break
+    assert found >= 6
+
+
+def test_tremor_is_a_few_mm_and_one_to_two_degrees():
+    cell = C.site((2, 0))
+    style = collect.ExpertStyle()
+    rng = np.random.default_rng(3)
+    key, names = collect.keyframes(cell, collect.nominal_start(cell), 0, 55.0, 45.0)
+    quiet = collect.ExpertStyle(pos_noise_m=0.0, rot_noise_deg=0.0)
+    t0, clean = collect.sample_motion(key, names, np.random.default_rng(3), quiet)
+    t1, noisy = collect.sample_motion(key, names, rng, style)
+    np.testing.assert_array_equal(t0, t1)                # same draws for the timeline
+    dp = np.linalg.norm(noisy[:, :3] - clean[:, :3], axis=1) * 1000
+    da = (Rotation.from_quat(noisy[:, 3:]) * Rotation.from_quat(clean[:, 3:]).inv()).magnitude()
+    core = slice(0, int(0.6 * len(dp)))                  # before the careful placement
+    assert 1.5 < np.sqrt(np.mean(dp[core] ** 2)) < 8.0
+    assert 1.0 < np.degrees(np.sqrt(np.mean(da[core] ** 2) / 1.0)) < 4.0
+
+
+def test_demos_are_collision_free_and_end_in_their_cell(demos):
+    for d in demos:
+        cell = C.site(d.target)
+        assert not collect.collides(cell, d.poses, margin=0.0)
+        rest = d.poses[-1]
+        assert np.linalg.norm(rest[:2] - cell.target_center()[:2]) < 0.003
+        assert 0 < rest[2] - cell.target_center()[2] < 0.004
+        # the tile passes the opening tilted: somewhere it is tilted by more than 40 deg
+        tilt = np.degrees(np.arccos(np.clip(Rotation.from_quat(d.poses[:, 3:]).as_matrix()[:, 2, 2], -1, 1)))
+        assert tilt.max() > 40
+
+
+def test_seeded_and_deterministic():
+    a = collect.collect_demos(targets=((2, 0),), per_target=2, seed=5)
+    b = collect.collect_demos(targets=((2, 0),), per_target=2, seed=5)
+    c = collect.collect_demos(targets=((2, 0),), per_target=2, seed=6)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x.poses, y.poses)
+        np.testing.assert_array_equal(x.t_ns, y.t_ns)
+    assert not np.array_equal(a[0].poses[:100], c[0].poses[:100])
+
+
+@pytest.mark.parametrize("target", [(3, 1), (2, 2), (1, 2)])
+def test_expert_goes_round_a_duct(target):
+    cell = C.site(target)
+    start = collect.nominal_start(cell)
+    key0, _ = collect.keyframes(cell, start, 0, 55.0, collect.SIDES[0][1])
+    assert collect.collides(cell, collect._dense_path(key0))    # the demonstrated way hits the duct
+    d = collect.expert_demo(cell, start, np.random.default_rng(0))
+    assert d.side == 1 and not collect.collides(cell, d.poses, margin=0.0)
+
+
+def test_blocked_cell_is_bad_input():
+    cell = C.CellSpec(target=(2, 0), obstacles=(C.duct_over(2, 0, bottom=0.12),))
+    with pytest.raises(BadInput, match=r"cell \(2, 0\).*duct_2_0"):
+        collect.expert_demo(cell, None, np.random.default_rng(0), max_tries=3)
