@@ -211,6 +211,11 @@ class IKSolver:
         p_t, q_t = self._target(P.reshape(-1, 7))
         q = self._iterate(torch.as_tensor(init.reshape(B * N, -1)), p_t, q_t, self.cfg.iters)
         pe, re = self._errors(q, p_t, q_t)
+        slow = np.flatnonzero((pe > self.cfg.pos_tol) | (re > self.cfg.rot_tol_deg))
+        if len(slow):   # near a wrist singularity DLS converges slowly: polish those longer
+            idx = torch.as_tensor(slow)
+            q[idx] = self._iterate(q[idx], p_t[idx], q_t[idx], 8 * self.cfg.iters)
+            pe, re = self._errors(q, p_t, q_t)
         qn = q.numpy().reshape(B, N, -1)
         pe, re = pe.reshape(B, N), re.reshape(B, N)
         ok = (pe <= self.cfg.pos_tol) & (re <= self.cfg.rot_tol_deg)

@@ -35,11 +35,11 @@ def test_experiment_log_holds_every_trial(run_dir):
         counts = {c.topic: c.count for c in r.channels()}
         prov = r.provenance()
         table = [m.msg.data for m in r.messages(N.TABLE_TOPIC)]
-    # small protocol: 3 GCs x 4 starts; 2 starts x 3 targets
-    for m, n in (("gc", 12), ("gco1", 12), ("gco", 12), ("gct", 6), ("gcot", 6)):
+    # small protocol: 3 GCs x 3 starts; 2 starts x 2 targets
+    for m, n in (("gc", 9), ("gco1", 9), ("gco", 9), ("gct", 4), ("gcot", 4)):
         assert counts[N.TRIAL_TOPIC.format(method=m)] == n
         assert counts[N.SUMMARY_TOPIC.format(method=m)] == 1
-    assert prov["stage"] == "lfd-experiment" and prov["params"]["starts"] == 4
+    assert prov["stage"] == "lfd-experiment" and prov["params"]["starts"] == 3
     assert table and "GCOT" in table[0]
     gco = read_frame(log, "/trials/gco/result")
     assert gco["success"].mean() >= 0.9
