@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cbtools.view.registry import renderer
+from cbtools.view.registry import finisher, renderer
 
 MAX_RINGS = 240  # cross-sections drawn; a 1,500-ring tube adds nothing to the eye
 
@@ -75,7 +75,7 @@ _pending: dict[str, tuple[int, list[list[float]]]] = {}
 def draw_lfd_path(rr, entity: str, msg, log_time_ns: int) -> None:
     """Demos, aligned demos and trajectories as paths growing over time (Rerun's own loader
     shows each PoseStamped as a pose only): a piece of line every PATH_CHUNK poses, joined to
-    the previous piece. The last < PATH_CHUNK poses of a stream have no end hook to flush them."""
+    the previous piece; `flush_lfd_path` draws the rest after the stream's last message."""
     kind = entity.strip("/").split("/")[0]
     if kind not in PATH_RGB or not entity.endswith("ee_pose"):
         return
@@ -88,3 +88,12 @@ def draw_lfd_path(rr, entity: str, msg, log_time_ns: int) -> None:
         rr.log(entity + "/path", rr.LineStrips3D([pts], colors=[PATH_RGB[kind]], radii=[0.002]))
         pts = pts[-1:]
     _pending[entity] = (log_time_ns, pts)
+
+
+@finisher("geometry_msgs/msg/PoseStamped")
+def flush_lfd_path(rr, entity: str) -> None:
+    """The last (< PATH_CHUNK) poses of a path."""
+    kind = entity.strip("/").split("/")[0]
+    _, pts = _pending.pop(entity, (0, []))
+    if kind in PATH_RGB and len(pts) > 1:
+        rr.log(entity + "/path", rr.LineStrips3D([pts], colors=[PATH_RGB[kind]], radii=[0.002]))

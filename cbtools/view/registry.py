@@ -17,6 +17,7 @@ from typing import Callable
 Renderer = Callable[..., None]
 _RENDERERS: dict[str, list[Renderer]] = {}
 _BLUEPRINTS: dict[str, Callable] = {}
+_FINISHERS: dict[str, list[Callable]] = {}
 
 
 def renderer(schema: str):
@@ -28,6 +29,22 @@ def renderer(schema: str):
         return fn
 
     return deco
+
+
+def finisher(schema: str):
+    """Register `fn(rr, entity: str)`, called once per topic of `schema` after its last
+    message (to flush what a renderer batched)."""
+    from cbtools.log.schema import full_name
+
+    def deco(fn: Callable) -> Callable:
+        _FINISHERS.setdefault(full_name(schema), []).append(fn)
+        return fn
+
+    return deco
+
+
+def finishers_for(schema: str) -> list[Callable]:
+    return _FINISHERS.get(schema, [])
 
 
 def blueprint(stage: str):

@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Sequence
 
 from cbtools.log import LogReader
-from cbtools.view.registry import blueprint_for, load_renderers
+from cbtools.view.registry import blueprint_for, finishers_for, load_renderers
 
 
 def view_logs(paths: Sequence[Path], save: Path | None = None, *,
@@ -37,10 +37,14 @@ def view_logs(paths: Sequence[Path], save: Path | None = None, *,
             custom = [c for c in reader.channels() if c.schema in renderers]
             if not custom:
                 continue
+            proxy = rr_proxy(rr, rec)
             for m in reader.messages([c.topic for c in custom]):
                 rec.set_time("log_time", timestamp=m.log_time_ns * 1e-9)
                 for fn in renderers[m.schema]:
-                    fn(rr_proxy(rr, rec), m.topic.rstrip("/") or "/", m.msg, m.log_time_ns)
+                    fn(proxy, m.topic.rstrip("/") or "/", m.msg, m.log_time_ns)
+            for c in custom:
+                for fn in finishers_for(c.schema):
+                    fn(proxy, c.topic.rstrip("/") or "/")
         rec.flush()
         if tmp is not None:
             rec.disconnect()
