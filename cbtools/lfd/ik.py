@@ -225,10 +225,11 @@ class IKSolver:
 
 def retime(q: np.ndarray, vmax: np.ndarray, scale: float = 0.8, min_dt: float = 1e-3) -> np.ndarray:
     """Sample times (N,) s for joint waypoints (N, dof) such that no joint moves faster than
-    `scale` x its maximum velocity between waypoints (and at least `min_dt` apart)."""
+    `scale` x its maximum velocity between waypoints. Steps are whole multiples of `min_dt`
+    (rounded up), so round-off in q does not move the timestamps."""
     dq = np.abs(np.diff(q, axis=0))
-    dt = np.maximum((dq / (scale * vmax)).max(axis=1), min_dt)
-    return np.r_[0.0, np.cumsum(dt)]
+    dt = np.ceil((dq / (scale * vmax)).max(axis=1) / min_dt - 1e-6) * min_dt
+    return np.r_[0.0, np.cumsum(np.maximum(dt, min_dt))]
 
 
 def max_joint_step(q: np.ndarray) -> float:

@@ -50,7 +50,8 @@ class Keypoint:
     owners: tuple[str, ...]
     """Links whose pixels at the keypoint count as the keypoint itself (it lies inside them)."""
     radius: float
-    """How far (m) in front of the keypoint its owners' surface may lie."""
+    """How far (m) in front of the keypoint its owners' surface may lie and still show it:
+    about the links' half thickness at the joint, with room for oblique views."""
 
 
 @dataclass(frozen=True)
@@ -179,8 +180,8 @@ def _excavator() -> Rig:
     tree = UrdfTree(RIG_DIR / "excavator.urdf")
     p = "excavator/"
     kps = (Keypoint("cabin", p + "boom", (0.0, 0.0, 0.0), (p + "boom", p + "upper"), 1.3),
-           Keypoint("boom_stick", p + "stick", (0.0, 0.0, 0.0), (p + "boom", p + "stick"), 0.6),
-           Keypoint("stick_bucket", p + "bucket", (0.0, 0.0, 0.0), (p + "stick", p + "bucket"), 0.7),
+           Keypoint("boom_stick", p + "stick", (0.0, 0.0, 0.0), (p + "boom", p + "stick"), 0.8),
+           Keypoint("stick_bucket", p + "bucket", (0.0, 0.0, 0.0), (p + "stick", p + "bucket"), 0.8),
            Keypoint("bucket_tip", p + "bucket", (1.45, 0.0, 0.0), (p + "bucket",), 0.7))
     poses = {"carry": (0.85, -1.2, -2.7), "dig_start": (0.2, -0.8, -1.1),
              "dig_end": (0.35, -1.75, -2.9), "dump": (0.8, -0.6, -1.2)}
@@ -202,10 +203,10 @@ def _kuka_bucket() -> Rig:
 
     tree = UrdfTree(urdf_path("kr120"))
     p = "kr120/"
-    kps = (Keypoint("cabin", p + "link_2", (0.0, 0.0, 0.0), (p + "link_1", p + "link_2"), 0.35),
-           Keypoint("boom_stick", p + "link_3", (0.0, 0.0, 0.0), (p + "link_2", p + "link_3"), 0.3),
+    kps = (Keypoint("cabin", p + "link_2", (0.0, 0.0, 0.0), (p + "link_1", p + "link_2"), 0.45),
+           Keypoint("boom_stick", p + "link_3", (0.0, 0.0, 0.0), (p + "link_2", p + "link_3"), 0.45),
            Keypoint("stick_bucket", p + "link_5", (0.0, 0.0, 0.0),
-                    (p + "link_4", p + "link_5", p + "link_6", "bucket"), 0.2),
+                    (p + "link_4", p + "link_5", p + "link_6", "bucket"), 0.3),
            Keypoint("bucket_tip", "bucket", (0.10, 0.0, 0.40), ("bucket",), 0.2))
     poses = {"carry": (1.1, -0.4, -2.3), "dig_start": (0.9, -0.55, -1.2),
              "dig_end": (1.2, -1.0, -2.5), "dump": (1.3, -0.1, -1.0)}

@@ -116,8 +116,13 @@ def test_cli_bad_inputs(tmp_path):
     assert res.returncode == 2 and "IX,IY" in res.stderr
     res = run_cli("ik", ROOT / "fixtures" / "ik" / "golden.mcap", "-o", tmp_path / "j.mcap")
     assert res.returncode == 2 and "no PoseStamped topic matches" in res.stderr
-    res = run_cli("evaluate", ROOT / "fixtures" / "ik" / "golden.mcap", "-o", tmp_path / "t.mcap",
-                  "--method", "gco", "--min-success", "90")
-    assert res.returncode == 1 and "below --min-success" in res.stderr   # /far is unreachable
+    # a path the arm cannot reach: reported by ik, recorded by evaluate, never a crash
+    res = run_cli("ik", ROOT / "fixtures" / "ik" / "input.mcap", "--topic", "/*/ee_pose", "-o", tmp_path / "j.mcap")
+    assert res.returncode == 0 and "unreachable" in res.stderr
+    with LogReader(tmp_path / "j.mcap") as r:
+        assert r.require("/far/ik_unreachable").count == 120 and "/trajectory/ik_unreachable" not in r.topics()
+    res = run_cli("evaluate", tmp_path / "j.mcap", "-o", tmp_path / "t.mcap", "--method", "gco",
+                  "--min-success", "90")
+    assert res.returncode == 1 and "below --min-success" in res.stderr
     far = read_frame(tmp_path / "t.mcap", "/trials/gco/result")
     assert sorted(far["failure_reason"].to_list()) == ["", "unreachable"]
