@@ -9,7 +9,7 @@ import pytest
 from cbtools.errors import BadInput
 from cbtools.log import LogReader
 from cbtools.stage import StageContext, run_stage, stage
-from conftest import FIXTURES
+from cbtest import FIXTURES
 
 STANDARD = FIXTURES / "log" / "standard.mcap"
 

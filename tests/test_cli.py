@@ -9,7 +9,7 @@ from pathlib import Path
 import polars as pl
 import pytest
 
-from conftest import FIXTURES, ROOT
+from cbtest import FIXTURES, ROOT
 
 STANDARD = FIXTURES / "log" / "standard.mcap"
 STANDARD_TOPICS = ["/camera/camera_info", "/camera/image", "/camera/image/compressed", "/imu",

@@ -2,7 +2,7 @@
 
 import pytest
 
-from conftest import golden_folders
+from cbtest import golden_folders
 
 
 @pytest.mark.parametrize("folder", golden_folders(), ids=lambda p: p.name)

@@ -6,7 +6,7 @@ import pytest
 
 from cbtools.errors import BadInput
 from cbtools.pipeline.runner import run_file
-from conftest import ROOT
+from cbtest import ROOT
 
 
 def test_quickstart_runs_then_caches(tmp_path):

@@ -138,6 +138,12 @@ class LogReader:
                 return c
         raise BadInput(self._missing(topic))
 
+    def definition(self, channel_id: int) -> tuple[str, str]:
+        """(schema name, full ros2msg definition text) of a channel, e.g. to copy it raw."""
+        ch = self._summary.channels[channel_id]
+        schema = self._summary.schemas[ch.schema_id]
+        return schema.name, schema.data.decode()
+
     # ------------------------------------------------------------------ messages
     def codec(self, channel_id: int) -> Codec:
         codec = self._codecs.get(channel_id)

@@ -27,15 +27,13 @@ class FilterConfig:
 
 def copy_messages(reader: LogReader, writer, topics: list[str], start_ns=None, end_ns=None) -> int:
     """Copy the CDR bytes of `topics` unchanged (no decode/encode round trip)."""
-    summary = reader._summary
     ids: dict[int, int] = {}
     n = 0
     for channel, message in reader.raw_messages(topics, start_ns, end_ns):
         out = ids.get(channel.id)
         if out is None:
-            schema = summary.schemas[channel.schema_id]
-            out = ids[channel.id] = writer.raw_channel(channel.topic, schema.name,
-                                                       schema.data.decode())
+            out = ids[channel.id] = writer.raw_channel(channel.topic,
+                                                       *reader.definition(channel.id))
         writer.write_raw(out, message.data, message.log_time, message.publish_time)
         n += 1
     return n

@@ -1,0 +1,45 @@
+"""Shared test helpers (a module with a unique name, so no test folder's conftest shadows it)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+FIXTURES = ROOT / "fixtures"
+
+@dataclass
+class GoldenCase:
+    folder: Path
+    stage: str
+    inputs: list[Path]
+    params: dict
+    seed: int | None
+    tolerance: float
+
+    @classmethod
+    def load(cls, folder: Path) -> GoldenCase:
+        spec = tomllib.loads((folder / "params.toml").read_text()) \
+            if (folder / "params.toml").is_file() else {}
+        names = spec.get("inputs")
+        inputs = [folder / n for n in names] if names else \
+            sorted(p for p in folder.glob("input*") if not p.name.endswith(".partial"))
+        return cls(folder, spec.get("stage", folder.name), inputs, spec.get("params", {}),
+                   spec.get("seed"), float(spec.get("tolerance", 1e-9)))
+
+
+def golden_folders() -> list[Path]:
+    return sorted(p.parent for p in FIXTURES.glob("*/golden.mcap")) + \
+        sorted(p for p in FIXTURES.iterdir() if p.is_dir() and (p / "params.toml").is_file()
+               and not (p / "golden.mcap").exists())
+
+
+def run_cli(*args: str, cwd: Path | None = None, env: dict | None = None):
+    """Run the real `cbtools` executable (exit code, stdout, stderr as a user sees them)."""
+    exe = Path(sys.executable).parent / "cbtools"
+    return subprocess.run([str(exe), *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, env={**os.environ, **(env or {})}, timeout=600)
