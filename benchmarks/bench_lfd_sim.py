@@ -1,7 +1,7 @@
 """Speed of the simulated LfD cell: collect 12 demonstrations, IK of a 1,500-waypoint
 trajectory (target < 2 s), and evaluate throughput (trials/s) on 1 and 2 processes.
 
-    .venv/bin/python benchmarks/bench_lfd_sim.py [--trials 12]
+    .venv/bin/python benchmarks/bench_lfd_sim.py [--trials 48]
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import numpy as np
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--trials", type=int, default=12, help="trials per evaluate measurement")
+    ap.add_argument("--trials", type=int, default=48, help="trials per evaluate measurement")
     args = ap.parse_args()
 
     import torch

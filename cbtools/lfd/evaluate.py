@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cbtools.sim import ceiling as C
+from cbtools.sim.ceiling_world import settle
 
 FAILURES = ("collision", "threshold", "unreachable")
 
@@ -33,6 +34,10 @@ class EvalConfig:
     """Simulated time after releasing the tile before it is measured, s."""
     contact_tol: float = 0.0
     """Distance below which the tile counts as touching, m (0: actual contact)."""
+    max_step: float = 0.003
+    """Largest motion of any tile corner between two checked poses, m: longer steps between
+    waypoints are executed as joint-space interpolations checked at this spacing (a 6 mm
+    flange cannot be jumped over)."""
     processes: int = 1
     """Worker processes for a list of trials."""
 
@@ -43,6 +48,8 @@ class EvalConfig:
             raise ValueError(f"settle_s must be >= 0, got {self.settle_s}")
         if self.processes < 1:
             raise ValueError(f"processes must be >= 1, got {self.processes}")
+        if self.max_step <= 0:
+            raise ValueError(f"max_step must be > 0, got {self.max_step}")
 
 
 @dataclass
@@ -105,16 +112,22 @@ def run_trial(world, trial: Trial, cfg: EvalConfig) -> TrialResult:
         start = trial.start if trial.start is not None else np.full(3, np.nan)
         return TrialResult(success=False, failure_reason="unreachable", collided_with="",
                            non_overlap_cm3=float("nan"), min_clearance_m=float("nan"), start=start, **base)
-    # kinematic replay: tile poses from pybullet's own FK of every waypoint
-    tool = np.empty((len(q), 7))
-    for i, qi in enumerate(q):
-        world.set_joints(qi)
-        tool[i] = world.tool_pose()
-    poses = C.tile_from_tool(tool)
+    # kinematic replay: tile poses from pybullet's own FK of every waypoint, and of joint-space
+    # interpolations wherever a tile corner would move more than max_step between waypoints
+    poses = _replay(world, q)
+    step = np.abs(np.diff(C.tile_corners(poses), axis=0)).max(axis=(1, 2)) * np.sqrt(3)
+    # the spacing matters only where the tile comes within 5 cm of a box (or jumps further)
+    near5 = C.tile_overlaps(poses, world.boxes, margin=0.05).any(axis=1)
+    long = (step > cfg.max_step) & (near5[:-1] | near5[1:] | (step > 0.05))
+    if np.any(long):
+        k = np.where(long, np.ceil(step / cfg.max_step), 1).astype(int)
+        q = np.vstack([q[:1]] + [q[i] + (np.arange(1, k[i] + 1) / k[i])[:, None] * (q[i + 1] - q[i])
+                                 for i in range(len(k))])
+        poses = _replay(world, q)
+        near5 = C.tile_overlaps(poses, world.boxes, margin=0.05).any(axis=1)
     start = poses[0, :3] if trial.start is None else np.asarray(trial.start, float)
-    free = ~C.in_landing_zone(cell, poses)
     # exact boxes test first; pybullet's distance only where the tile comes within 5 cm
-    near = C.tile_overlaps(poses, world.boxes, margin=0.05).any(axis=1) & free
+    near = near5 & ~C.in_landing_zone(cell, poses)
     clearance, hit = 0.05, ""
     for i in np.flatnonzero(near):
         world.place_tile(poses[i])
@@ -123,8 +136,6 @@ def run_trial(world, trial: Trial, cfg: EvalConfig) -> TrialResult:
             clearance = d
         if d < cfg.contact_tol and not hit:
             hit = name
-    from cbtools.sim.ceiling_world import settle
-
     rest = settle(poses[-1], world.boxes, cfg.settle_s)
     volume = C.non_overlap_volume(rest, cell.target_pose())
     if hit:
@@ -135,6 +146,15 @@ def run_trial(world, trial: Trial, cfg: EvalConfig) -> TrialResult:
         reason = ""
     return TrialResult(success=not reason, failure_reason=reason, collided_with=hit, non_overlap_cm3=volume,
                        min_clearance_m=clearance, start=start, rest_pose=rest, **base)
+
+
+def _replay(world, q: np.ndarray) -> np.ndarray:
+    """Tile poses (N, 7) for joint positions (N, dof), by pybullet's forward kinematics."""
+    tool = np.empty((len(q), 7))
+    for i, qi in enumerate(q):
+        world.set_joints(qi)
+        tool[i] = world.tool_pose()
+    return C.tile_from_tool(tool)
 
 
 def _worker(args):
@@ -164,7 +184,7 @@ def evaluate_trials(trials: list[Trial], cfg: EvalConfig = EvalConfig(), progres
         return out
     import multiprocessing as mp
 
-    n_shards = min(len(trials), cfg.processes * 4)
+    n_shards = min(len(trials), cfg.processes)       # one world per worker
     shards = [trials[k::n_shards] for k in range(n_shards)]
     ctx = mp.get_context("spawn")
     results: list = [None] * len(trials)

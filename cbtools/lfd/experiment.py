@@ -24,10 +24,9 @@ from cbtools.sim import ceiling as C
 
 PHASE1 = ("gco", "gco1", "gc")
 PHASE2 = ("gcot", "gct")
-PAPER = {"gco": (113, 150), "gco1": (113, 150), "gc": (24, 150), "gcot": (82, 100), "gct": (3, 100)}
-"""The paper's counts (Tables 3.4, 3.5). Its GCO row (75.3%) is one critical orientation; with
-several it reports 98.0% (147 of 150, §3.6.4)."""
 PAPER_RATE = {"gco": 98.0, "gco1": 75.3, "gc": 16.0, "gcot": 82.0, "gct": 3.0}
+"""The paper's success rates, %: Tables 3.4 and 3.5; its GCO row (75.3%) is one critical
+orientation, and §3.6.4 reports 98.0% with several."""
 
 
 @dataclass(frozen=True)
@@ -56,9 +55,9 @@ class ExperimentConfig:
     """Glob of the demonstration topics in the input log."""
 
     def __post_init__(self):
-        for name in ("starts", "new_starts", "new_targets", "n", "processes"):
-            if getattr(self, name) < (2 if name == "n" else 0 if name != "processes" else 1):
-                raise ValueError(f"{name} must be >= {2 if name == 'n' else 1 if name == 'processes' else 0}")
+        for name, least in (("starts", 0), ("new_starts", 0), ("new_targets", 0), ("n", 2), ("processes", 1)):
+            if getattr(self, name) < least:
+                raise ValueError(f"{name} must be >= {least}, got {getattr(self, name)}")
         if self.new_targets > len(C.NEW_TARGETS):
             raise ValueError(f"new_targets must be <= {len(C.NEW_TARGETS)}, got {self.new_targets}")
 
@@ -185,16 +184,20 @@ def _execute(args) -> tuple[list[Plan], list[E.TrialResult]]:
     torch.set_num_threads(1)
     plans = [p for u in shard for p in plan_unit(u, gcs[u.gc_cell], cfg)]
     solver = IKSolver(IKConfig(robot=cfg.robot))
-    trials = []
-    for k in range(0, len(plans), 24):
-        chunk = plans[k:k + 24]
-        longest = max(len(p.trajectory) for p in chunk)
-        # pad with the last pose so the chunk is one batch; the padding is cut off again
-        batch = np.stack([np.vstack([p.trajectory, np.repeat(p.trajectory[-1:], longest - len(p.trajectory), 0)])
-                          for p in chunk])
-        for p, r in zip(chunk, solver.solve(C.tool_from_tile(batch))):
-            L = len(p.trajectory)
-            trials.append(E.Trial(p.method, p.index, p.cell, r.q[:L], r.reachable[:L], p.start, p.refined))
+    # batches of equal-length trajectories: a row's answer never depends on its batch-mates,
+    # so the results are the same on any number of workers
+    by_len: dict[int, list[int]] = {}
+    for i, p in enumerate(plans):
+        by_len.setdefault(len(p.trajectory), []).append(i)
+    solved: dict[int, object] = {}
+    for idx in by_len.values():
+        for k in range(0, len(idx), 24):
+            chunk = idx[k:k + 24]
+            batch = np.stack([plans[i].trajectory for i in chunk])
+            for i, r in zip(chunk, solver.solve(C.tool_from_tile(batch))):
+                solved[i] = r
+    trials = [E.Trial(p.method, p.index, p.cell, solved[i].q, solved[i].reachable, p.start, p.refined)
+              for i, p in enumerate(plans)]
     return plans, E.evaluate_trials(trials, E.EvalConfig(robot=cfg.robot, threshold_cm3=cfg.threshold_cm3))
 
 

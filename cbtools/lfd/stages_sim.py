@@ -323,12 +323,16 @@ def experiment_stage(ctx: StageContext, cfg: ExperimentStageConfig) -> dict:
 
     from cbtools.lfd import experiment as X
 
-    demos, names = [], []
+    demos, names, frames = [], [], {}
     for p in ctx.inputs:
         for t in pose_topics(p, cfg.topic):
-            _, poses, _ = read_poses(p, t)
+            _, poses, frame = read_poses(p, t)
             demos.append(poses)
             names.append(f"{p.name}:{t}")
+            frames.setdefault(frame, names[-1])
+    if len(frames) > 1:
+        raise BadInput("demonstrations are in different frames: "
+                       + "; ".join(f"'{f}' ({n})" for f, n in frames.items()) + f"; expected all in '{N.WORLD_FRAME}'")
     if len(demos) < 2:
         raise BadInput(f"{', '.join(map(str, ctx.inputs))}: need at least two demonstrations on "
                        f"'{cfg.topic}', found {len(demos)}")

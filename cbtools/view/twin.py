@@ -3,7 +3,7 @@ latency over time, PCA events and the run's message accounting."""
 from __future__ import annotations
 
 from cbtools.twin import constants as C
-from cbtools.view.registry import renderer
+from cbtools.view.registry import blueprint, renderer
 
 ARM_PERIOD_NS = 20_000_000
 """Draw each stick arm at most every 20 ms (50 Hz) of log time; plots keep every sample."""
@@ -62,3 +62,15 @@ def draw_stats(rr, entity: str, msg, log_time_ns: int) -> None:
     d = msg.to_dict()
     d.pop("header", None)
     rr.log(f"{entity}/summary", rr.TextDocument("\n".join(f"{k}: {v}" for k, v in d.items())))
+
+
+@blueprint("twin-run")
+def twin_blueprint(rrb, topics: list[str]):
+    """Arms in 3D beside one plot per joint (virtual and physical lines), latency and PCA."""
+    joints = [rrb.TimeSeriesView(origin=f"/twin/joints/{j}", name=j) for j in C.FRAME_JOINTS]
+    return rrb.Blueprint(rrb.Horizontal(
+        rrb.Vertical(rrb.Spatial3DView(origin="/twin/arms", name="virtual (blue) / physical (orange)"),
+                     rrb.TimeSeriesView(origin=C.TOPIC_LATENCY, name="latency (ms)"),
+                     rrb.TextLogView(origin=C.TOPIC_PCA, name="pose checking (Algorithm 5)")),
+        rrb.Grid(*joints),
+        column_shares=[2, 3]))

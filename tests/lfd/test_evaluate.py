@@ -97,3 +97,17 @@ def test_summary_counts_add_up():
 def test_config_validation():
     with pytest.raises(ValueError, match="threshold_cm3"):
         E.EvalConfig(threshold_cm3=0)
+
+
+def test_a_jump_across_the_flanges_is_still_checked(solver):
+    # two waypoints, a level tile 4 cm under and 4 cm over the grid: each pose alone is clear,
+    # the motion between them is not (the joint-space interpolation is executed and checked)
+    cell = C.site((2, 0))
+    c = C.cell_center(2, 0)
+    poses = np.array([np.r_[c + [0, 0, -0.04], 0, 0, 0, 1], np.r_[c + [0, 0, 0.04], 0, 0, 0, 1]])
+    assert not C.tile_overlaps(poses, cell.boxes()).any()
+    res = solver.solve(C.tool_from_tile(poses))
+    assert res.reachable.all()
+    (r,) = E.evaluate_trials([E.Trial("gc", 0, cell, res.q)])
+    assert r.failure_reason == "collision" and r.collided_with.startswith("bar_")
+    assert r.n_waypoints == 2

@@ -126,3 +126,28 @@ def test_cli_bad_inputs(tmp_path):
     assert res.returncode == 1 and "below --min-success" in res.stderr
     far = read_frame(tmp_path / "t.mcap", "/trials/gco/result")
     assert sorted(far["failure_reason"].to_list()) == ["", "unreachable"]
+
+
+def test_experiment_refuses_mixed_frames_and_too_few_demos(tmp_path):
+    from conftest import run_cli
+
+    from cbtools.lfd.stages_sim import pose_msg
+    from cbtools.log import LogWriter
+
+    pose = np.array([1.2, 0.0, 2.2, 0, 0, 0, 1.0])
+    log = tmp_path / "mixed.mcap"
+    with LogWriter(log) as w:
+        for k, frame in enumerate(("world", "base_link")):
+            for i in range(3):
+                msg = pose_msg(i + 1, pose)
+                msg["header"]["frame_id"] = frame
+                w.write(f"/demos/d{k}/ee_pose", N.POSE_TYPE, msg, log_time_ns=i + 1)
+    res = run_cli("lfd-experiment", log, "-o", tmp_path / "x.mcap")
+    assert res.returncode == 2 and "different frames" in res.stderr and "Traceback" not in res.stderr
+    one = tmp_path / "one.mcap"
+    with LogWriter(one) as w:
+        for i in range(3):
+            w.write("/demos/d0/ee_pose", N.POSE_TYPE, pose_msg(i + 1, pose), log_time_ns=i + 1)
+    res = run_cli("lfd-experiment", one, "-o", tmp_path / "y.mcap")
+    assert res.returncode == 2 and "at least two demonstrations" in res.stderr
+    assert not (tmp_path / "y.mcap").exists()
