@@ -94,6 +94,8 @@ def print_summary(runs: list[StageRun]) -> None:
     from rich.table import Table
 
     console = Console()
+    if not console.is_terminal:
+        console = Console(width=160)
     table = Table("stage", "command", "status", "seconds", "figures", title="pipeline summary")
     reports = []
     for r in runs:
