@@ -3,8 +3,8 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-DEMO ?= pipelines/quickstart.toml
-DEMO_OUT ?= runs/demo
+DEMO ?= pipelines/ceiling_tile_lfd.toml
+DEMO_OUT ?= runs/ceiling_tile_lfd
 
 .PHONY: demo test venv bench clean
 

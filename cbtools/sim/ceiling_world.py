@@ -21,7 +21,9 @@ class CeilingWorld:
     """One pybullet DIRECT client holding robot + scene + tile; reusable across trials."""
 
     def __init__(self, cell: C.CellSpec, robot: str = "kr120"):
-        import pybullet as pb
+        from cbtools.sim.bullet import import_pybullet
+
+        pb = import_pybullet()
 
         self.pb = pb
         self.cid = pb.connect(pb.DIRECT)
@@ -137,7 +139,9 @@ def settle(pose: np.ndarray, boxes, seconds: float = 0.75) -> np.ndarray:
 
     Runs in a fresh pybullet client holding only the boxes within 1 m of the tile, so the
     outcome depends on nothing but its inputs (no contact history, no body-id order)."""
-    import pybullet as pb
+    from cbtools.sim.bullet import import_pybullet
+
+    pb = import_pybullet()
 
     cid = pb.connect(pb.DIRECT)
     try:

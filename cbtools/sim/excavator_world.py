@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from cbtools.sim.bullet import import_pybullet
+
 from cbtools.sim.camera import Pinhole, view_matrix
 from cbtools.sim.excavator import (LABEL_CAMERA_ARM, LABEL_DISTRACTOR, LABEL_GROUND,
                                    LABEL_MOUND, LABEL_TRUCK, RIG_DIR, Rig)
@@ -19,24 +21,6 @@ from cbtools.sim.excavator_scene import Scene
 PAINTED = {"excavator": ("excavator/upper", "excavator/boom", "excavator/stick"),
            "kuka-bucket": ("kr120/link_1", "kr120/link_2", "kr120/link_3", "kr120/link_4")}
 """Links whose colour domain randomisation repaints."""
-
-
-def import_pybullet():
-    """pybullet, imported without its 'build time' banner on stderr (one-line errors stay one line)."""
-    import os
-    import sys
-
-    if "pybullet" not in sys.modules:
-        sys.stderr.flush()
-        saved, null = os.dup(2), os.open(os.devnull, os.O_WRONLY)
-        try:
-            os.dup2(null, 2)
-            import pybullet  # noqa: F401
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            os.close(null)
-    return sys.modules["pybullet"]
 
 
 class World:

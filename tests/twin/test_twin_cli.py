@@ -51,6 +51,7 @@ def test_run_then_analyze_json(cli, tmp_path):
     for entity in ("/twin/joints/A1/virtual", "/twin/joints/E1/physical", "/twin/arms/virtual",
                    "/twin/arms/physical", "/twin/latency/command_ms", "/twin/stats/summary"):
         assert f" - {entity} " in printed, entity
+    assert "ViewBlueprint" in printed                      # the twin-run blueprint was sent
 
 
 def test_unreachable_broker_exits_2_naming_it(cli, tmp_path):
