@@ -71,7 +71,7 @@ PATH_CHUNK = 20  # poses per logged piece of path
 _pending: dict[str, tuple[int, list[list[float]]]] = {}
 
 
-@renderer("geometry_msgs/msg/PoseStamped")
+@renderer("geometry_msgs/msg/PoseStamped", topics=["/demos/*", "/aligned/*", "/trajectory/*"])
 def draw_lfd_path(rr, entity: str, msg, log_time_ns: int) -> None:
     """Demos, aligned demos and trajectories as paths growing over time (Rerun's own loader
     shows each PoseStamped as a pose only): a piece of line every PATH_CHUNK poses, joined to

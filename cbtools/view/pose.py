@@ -86,7 +86,7 @@ def _angles(q) -> tuple[float, float]:
     return float(yaw), float(pitch)
 
 
-@renderer("sensor_msgs/msg/Imu")
+@renderer("sensor_msgs/msg/Imu", topics="/imu/*")
 def draw_imu_angles(rr, entity: str, msg, log_time_ns: int) -> None:
     """Yaw and pitch of a rig IMU's orientation output, beside the truth from /tf."""
     if not _IMU_FRAMES:

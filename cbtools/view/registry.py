@@ -20,15 +20,28 @@ _BLUEPRINTS: dict[str, Callable] = {}
 _FINISHERS: dict[str, list[Callable]] = {}
 
 
-def renderer(schema: str):
-    """Register `fn(rr, entity: str, msg, log_time_ns: int)` for messages of `schema`."""
+def renderer(schema: str, topics: str | list[str] | None = None):
+    """Register `fn(rr, entity: str, msg, log_time_ns: int)` for messages of `schema`,
+    optionally only on topics matching a glob (or any of several): a standard type's
+    renderer then does not make every log's messages of that type decode in Python."""
     from cbtools.log.schema import full_name
 
+    patterns = [topics] if isinstance(topics, str) else list(topics or [])
+
     def deco(fn: Renderer) -> Renderer:
+        fn.cbtools_topics = patterns
         _RENDERERS.setdefault(full_name(schema), []).append(fn)
         return fn
 
     return deco
+
+
+def applies(fn: Renderer, topic: str) -> bool:
+    """Whether a renderer is registered for `topic` (all topics when it gave no glob)."""
+    import fnmatch
+
+    patterns = getattr(fn, "cbtools_topics", [])
+    return not patterns or any(fnmatch.fnmatchcase(topic, p) for p in patterns)
 
 
 def finisher(schema: str):

@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Sequence
 
 from cbtools.log import LogReader
-from cbtools.view.registry import blueprint_for, finishers_for, load_renderers
+from cbtools.view.registry import applies, blueprint_for, finishers_for, load_renderers
 
 
 def view_logs(paths: Sequence[Path], save: Path | None = None, *,
@@ -34,13 +34,15 @@ def view_logs(paths: Sequence[Path], save: Path | None = None, *,
             rec.send_blueprint(make_blueprint(rrb, readers[0].topics()))
         for reader in readers:
             rec.log_file_from_path(reader.path)
-            custom = [c for c in reader.channels() if c.schema in renderers]
+            per_topic = {c.topic: [fn for fn in renderers.get(c.schema, []) if applies(fn, c.topic)]
+                         for c in reader.channels()}
+            custom = [c for c in reader.channels() if per_topic[c.topic]]
             if not custom:
                 continue
             proxy = rr_proxy(rr, rec)
             for m in reader.messages([c.topic for c in custom]):
                 rec.set_time("log_time", timestamp=m.log_time_ns * 1e-9)
-                for fn in renderers[m.schema]:
+                for fn in per_topic[m.topic]:
                     fn(proxy, m.topic.rstrip("/") or "/", m.msg, m.log_time_ns)
             for c in custom:
                 for fn in finishers_for(c.schema):
@@ -61,7 +63,8 @@ def view_logs(paths: Sequence[Path], save: Path | None = None, *,
 
 
 class rr_proxy:
-    """The rerun module with `log` bound to one recording, handed to renderers."""
+    """The rerun module bound to one recording, handed to renderers: `rr.log`,
+    `rr.send_columns`, `rr.set_time`, ... all go to the recording being written."""
 
     def __init__(self, module, rec):
         self._module, self._rec = module, rec
@@ -71,6 +74,9 @@ class rr_proxy:
 
     def set_time(self, *args, **kwargs):
         return self._rec.set_time(*args, **kwargs)
+
+    def send_columns(self, *args, **kwargs):
+        return self._module.send_columns(*args, recording=self._rec, **kwargs)
 
     def __getattr__(self, name):
         return getattr(self._module, name)

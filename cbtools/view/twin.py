@@ -15,7 +15,7 @@ def _robot(names) -> str:
     return "kr120" if "E1" in names else "kr5"
 
 
-@renderer("sensor_msgs/msg/JointState")
+@renderer("sensor_msgs/msg/JointState", topics=[C.TOPIC_VIRTUAL, C.TOPIC_PHYSICAL])
 def draw_twin_joints(rr, entity: str, msg, log_time_ns: int) -> None:
     """Only the twin's two joint streams: one plot per joint with both lines, and the arms."""
     side = _SIDES.get(entity)
