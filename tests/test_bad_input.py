@@ -129,3 +129,11 @@ def test_wrong_message_type_names_topic_and_types(tmp_path, capsys):
 def test_unknown_parameter_is_named():
     with pytest.raises(BadInput, match="unknown parameter.*bogus.*it takes: end_ns, exclude"):
         run_stage("filter", [STANDARD], "/tmp/never.mcap", {"bogus": 1})
+
+
+def test_real_stage_wrong_message_type(cli, tmp_path):
+    """align needs PoseStamped demonstrations; a JointState topic is named as such."""
+    out = tmp_path / "aligned.mcap"
+    r = cli("align", STANDARD, "--topic", "/joint_states", "-o", out)
+    _assert_clean_failure(r, "'/joint_states' carries sensor_msgs/msg/JointState",
+                          "expected geometry_msgs/msg/PoseStamped", out=out)

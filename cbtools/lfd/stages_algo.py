@@ -55,6 +55,10 @@ def load_demos(paths: list[Path], pattern: str, what: str = "demonstration",
         with LogReader(path) as r:
             chans = [c for c in r.channels() if c.schema == G.POSE_TYPE]
             matching = set(r.topics(pattern))
+            wrong = [c for c in r.channels() if c.topic in matching and c.schema != G.POSE_TYPE]
+            if wrong:
+                raise BadInput(f"{path}: topic '{wrong[0].topic}' carries {wrong[0].schema}, "
+                               f"expected {G.POSE_TYPE} (a {what})")
             hits = [c.topic for c in chans if c.topic in matching]
             if not hits and len(chans) == 1:
                 hits, single = [chans[0].topic], True
