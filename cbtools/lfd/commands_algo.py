@@ -11,9 +11,7 @@ from typing import List, Optional
 
 import typer
 
-OUT = typer.Option(..., "-o", "--output", help="Output MCAP log.")
-FORCE = typer.Option(False, "--force", help="Overwrite an existing output.")
-QUIET = typer.Option(False, "--quiet", "-q", help="No progress bar.")
+from cbtools.cli_options import FORCE, OUT, QUIET
 
 
 def register(app: typer.Typer) -> None:

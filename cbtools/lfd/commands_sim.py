@@ -9,9 +9,8 @@ from typing import List
 
 import typer
 
-OUT = typer.Option(..., "-o", "--output", help="Output MCAP log.")
-FORCE = typer.Option(False, "--force", help="Overwrite an existing output.")
-QUIET = typer.Option(False, "--quiet", "-q", help="No progress bar.")
+from cbtools.cli_options import FORCE, OUT, QUIET
+
 SEED = typer.Option(0, "--seed", help="Seed of every random choice (deterministic).")
 
 

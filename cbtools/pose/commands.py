@@ -7,11 +7,8 @@ from typing import List, Optional
 
 import typer
 
+from cbtools.cli_options import FORCE, OUT, QUIET
 from cbtools.pose.imu import ImuParams
-
-OUT = typer.Option(..., "-o", "--output", help="Output MCAP log.")
-FORCE = typer.Option(False, "--force", help="Overwrite an existing output.")
-QUIET = typer.Option(False, "--quiet", "-q", help="No progress bar.")
 
 
 def register(app: typer.Typer) -> None:
