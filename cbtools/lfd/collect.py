@@ -5,6 +5,16 @@ way installers do: tilt the tile and yaw it so that its cut through the grid pla
 the opening's diagonal, push it up *in its own plane* (so that cut stays put) until it clears
 the flanges, level and square it in the plenum, then lower it onto the flanges.
 
+On the realistic cell (`CellSpec.webs`: T-bar webs, the arm and gripper checked) the steep
+insertion of the simple cell is infeasible for a centre-gripping arm: the tool axis leaves the
+tilted tile's centre along its normal and crosses the grid plane far outside the opening
+(docs/lfd.md). There the expert uses the wrist-friendly insertion of `keyframes_low`: a low
+tilt (20-24 deg), the cut line offset towards the low edge, pushed up in-plane until the low
+edge is just under the flanges, lifted straight up through them, levelled just above the webs
+and only then slid over the cell centre and squared. Every try is also executed: the batched
+IK turns it into joints and `evaluate.arm_collision` checks every robot link and the gripper,
+as a person at the simulator's controls would see the arm touch the grid and redo the motion.
+
 Human variability (seeded): tilt/yaw/clearances differ per demonstration, segment speeds
 differ, the person idles between segments, the recording rate differs (2,000-6,000 samples),
 and a smooth tremor of a few mm and 1-2 degrees rides on the motion (smaller during the
@@ -57,6 +67,24 @@ class ExpertStyle:
     """Half-range of the yaw about the nominal +/-45 deg, deg."""
     start_spread_m: float = 0.04
     """Std of the start position about the nominal start, m."""
+    low_tilt_deg: tuple[float, float] = (21.0, 23.0)
+    """Realistic cell (`keyframes_low`): range of the insertion tilt, deg. Measured on nominal
+    insertions into cells (2, 0) and (2, 1), both sides: at offsets of 0.06-0.08 m, 20-24 deg
+    clears the tile and the arm; 26 deg brings the gripper or link 5 into a bar; at 20 deg
+    and 0.05 m the tile's raised edge meets the far webs."""
+    low_offset_m: tuple[float, float] = (0.065, 0.085)
+    """Realistic cell: range of the low edge's offset from the cell centre (towards the low
+    side) where it passes the flanges, m; 0.04-0.05 m brings the gripper column into the bar
+    on the raised side, 0.09 m at 26 deg link 5."""
+    low_level_m: tuple[float, float] = (0.075, 0.10)
+    """Realistic cell: range of the levelled tile's bottom above the installation plane while
+    it is slid and squared, m (the suction plate, 30 mm under it, passes over the 38 mm webs)."""
+    low_yaw_jitter_deg: float = 1.0
+    """Realistic cell: half-range of the yaw about the nominal +/-45 deg, deg."""
+    careful_noise_scale: float = 0.3
+    """Realistic cell: tremor and drift scale while the tile is pushed and lifted through the
+    flanges (the person slows down and steadies the tile where it passes within 2-3 cm of the
+    bars; the full noise leaves no try that clears them)."""
 
     def __post_init__(self):
         lo, hi = self.samples
@@ -115,6 +143,49 @@ def keyframes(cell: C.CellSpec, start: np.ndarray, side: int, tilt_deg: float, y
     return np.array([np.r_[p, r.as_quat()] for p, r in poses]), names
 
 
+def keyframes_low(cell: C.CellSpec, start: np.ndarray, side: int, tilt_deg: float, yaw_deg: float,
+                  offset: float = 0.07, level_bottom: float = 0.085, start_yaw_deg: float = 0.0,
+                  back: float = 0.10, gap: float = 0.022, clear: float = 0.012) -> tuple[np.ndarray, list[str]]:
+    """Keyframe tile poses (K, 7) of the wrist-friendly insertion (realistic cell) and the
+    segment names between them.
+
+    The tile, yawed `yaw_deg` and tilted `tilt_deg` about its own x edge (which then runs along
+    the opening's diagonal), is pushed up in its own plane until its low edge (bottom face) is
+    `gap` m under the flanges, `offset` m from the cell centre towards the low side; lifted
+    straight up until that edge is `clear` m over the flanges; levelled with its bottom
+    `level_bottom` m above the plane, its low edge still where it came through; slid over the
+    cell centre, squared with the grid, and set down."""
+    sigma, _ = SIDES[side]
+    half, t = C.TILE_SIZE[0] / 2, C.TILE_SIZE[2]
+    c = C.cell_center(*cell.target)
+    r_yaw = Rotation.from_euler("z", yaw_deg, degrees=True)
+    r_ins = r_yaw * Rotation.from_euler("x", sigma * tilt_deg, degrees=True)
+    u = r_ins.apply([0.0, sigma * 1.0, 0.0])               # in-plane "up"
+    uh = np.r_[u[:2], 0.0] / np.linalg.norm(u[:2])          # its horizontal direction
+    low_edge = -half * u + t / 2 * r_ins.apply([0.0, 0.0, -1.0])   # low edge, bottom face, from the centre
+    p_low = c - offset * uh
+    p_low[2] = C.GRID_Z - C.FLANGE_THICKNESS - gap
+    pushed = p_low - low_edge
+    lifted = pushed + [0.0, 0.0, C.FLANGE_THICKNESS + gap + clear + t / np.cos(np.radians(tilt_deg))]
+    z_level = C.GRID_Z + level_bottom + t / 2
+    levelled = np.r_[(lifted + low_edge + half * uh)[:2], z_level]
+    rest = cell.target_center()
+    over = np.r_[rest[:2], z_level]
+    poses = [
+        (start, Rotation.from_euler("z", start_yaw_deg, degrees=True)),
+        (pushed - (2 * half + back) * u, r_ins),             # lined up under the opening
+        (pushed, r_ins),                                     # pushed up in its own plane
+        (lifted, r_ins),                                     # low edge lifted through the flanges
+        (levelled, r_yaw),                                   # levelled just above the webs
+        (over, r_yaw),                                       # slid over the cell centre
+        (over, Rotation.identity()),                         # squared with the grid
+        (rest + [0.0, 0.0, 0.03], Rotation.identity()),      # hovering over the flanges
+        (rest + [0.0, 0.0, 0.002], Rotation.identity()),     # set down (2 mm to release)
+    ]
+    names = ["approach", "insert", "lift", "level", "centre", "square", "lower", "place"]
+    return np.array([np.r_[p, r.as_quat()] for p, r in poses]), names
+
+
 def _min_jerk(s: np.ndarray) -> np.ndarray:
     return 10 * s**3 - 15 * s**4 + 6 * s**5
 
@@ -135,7 +206,7 @@ def _timeline(key: np.ndarray, names: list[str], rng: np.random.Generator, style
     for k, name in enumerate(names):
         dist = np.linalg.norm(key[k + 1, :3] - key[k, :3])
         ang = np.degrees((Rotation.from_quat(key[k + 1, 3:]) * Rotation.from_quat(key[k, 3:]).inv()).magnitude())
-        slow = 0.35 if name in ("lower", "place") else 1.0     # careful near the flanges
+        slow = 0.35 if name in ("lower", "place", "lift") else 1.0     # careful at the flanges
         dur = max(dist / (rng.uniform(*style.speed) * slow), ang / rng.uniform(*style.turn_speed_deg), 0.4)
         t0s.append(t)
         t += dur
@@ -164,6 +235,8 @@ def sample_motion(key: np.ndarray, names: list[str], rng: np.random.Generator,
             quat[m] = Slerp([0.0, 1.0], rots[k:k + 2])(s[m]).as_quat()
     # tremor, calmer during the careful placement at the end
     scale = np.where(np.isin(seg, [names.index("lower"), names.index("place")]), style.placement_noise_scale, 1.0)
+    if "lift" in names:       # the wrist-friendly insertion: steady through the flanges
+        scale = np.where(np.isin(seg, [names.index("insert"), names.index("lift")]), style.careful_noise_scale, scale)
     scale = np.convolve(scale, np.ones(51) / 51, mode="same")
     scale[-25:] = scale[-26]
     pos = pos + scale[:, None] * _smooth_noise(rng, t, 3, style.pos_noise_m)
@@ -184,9 +257,18 @@ def collides(cell: C.CellSpec, poses: np.ndarray, margin: float = 0.003) -> bool
     return bool(C.tile_overlaps(keep[::2], cell.boxes(), margin=margin).any())
 
 
-def choose_side(cell: C.CellSpec, start: np.ndarray) -> int:
+def choose_side(cell: C.CellSpec, start: np.ndarray, robot: str = "kr120") -> int:
     """The first insertion option (SIDES order) whose nominal motion clears the scene."""
     for side in range(len(SIDES)):
+        if cell.webs:
+            key, _ = keyframes_low(cell, start, side, 22.0, SIDES[side][1])
+            path = _dense_path(key)
+            # 2 cm of room from ducts and deck; the grid, which this insertion passes within
+            # a few centimetres of by design, at the demonstration's own 3 mm; and the arm
+            clear = not C.tile_overlaps(path, tuple(cell.obstacles) + (cell.deck(),), margin=0.02).any()
+            if clear and not collides(cell, path) and not arm_hits(cell, path, robot):
+                return side
+            continue
         key, names = keyframes(cell, start, side, 55.0, SIDES[side][1])
         path = _dense_path(key)
         # 2 cm of room from flanges, ducts and deck; the webs, which the tile passes within
@@ -194,6 +276,35 @@ def choose_side(cell: C.CellSpec, start: np.ndarray) -> int:
         if not collides(replace(cell, webs=False), path, margin=0.02) and not collides(cell, path):
             return side
     return 0
+
+
+_ARM_TOOLS: dict = {}
+
+
+def arm_hits(cell: C.CellSpec, poses: np.ndarray, robot: str = "kr120", step_m: float = 0.004) -> str:
+    """'' if `robot` can carry the tile along `poses` (N, 7) without any link or the gripper
+    touching the scene; else what touches ('<part>-<box>', or 'unreachable').
+
+    The poses are thinned to one every `step_m` of tile-corner motion, solved by the batched IK
+    from the first (as `ik` does) and checked by `evaluate.arm_collision`. The solver and the
+    pybullet world are made once per process."""
+    from cbtools.lfd.evaluate import arm_collision
+    from cbtools.lfd.ik import IKConfig, IKSolver
+    from cbtools.sim.ceiling_world import CeilingWorld
+
+    corners = C.tile_corners(poses)
+    step = np.r_[0.0, np.abs(np.diff(corners, axis=0)).max(axis=(1, 2))]
+    keep = np.flatnonzero(np.diff(np.floor(np.cumsum(step) / step_m), prepend=-1) > 0)
+    keep = np.union1d(keep, [len(poses) - 1])
+    sub = poses[keep]
+    if robot not in _ARM_TOOLS:
+        _ARM_TOOLS[robot] = (IKSolver(IKConfig(robot=robot)), CeilingWorld(cell, robot))
+    solver, world = _ARM_TOOLS[robot]
+    res = solver.solve(C.tool_from_tile(sub[None]))[0]
+    if not np.all(res.reachable):
+        return "unreachable"
+    world.set_cell(cell)
+    return arm_collision(world, res.q, sub)
 
 
 def _dense_path(key: np.ndarray, per_segment: int = 60) -> np.ndarray:
@@ -208,18 +319,28 @@ def _dense_path(key: np.ndarray, per_segment: int = 60) -> np.ndarray:
 
 def expert_demo(cell: C.CellSpec, start: np.ndarray | None, rng: np.random.Generator,
                 style: ExpertStyle = ExpertStyle(), name: str = "demo", t0_ns: int = 0,
-                side: int | None = None, max_tries: int = 30) -> Demo:
-    """One collision-free demonstration into `cell` from `start` (3,) (None: the nominal start)."""
+                side: int | None = None, max_tries: int = 30, robot: str = "kr120") -> Demo:
+    """One collision-free demonstration into `cell` from `start` (3,) (None: the nominal start).
+
+    On the realistic cell (`cell.webs`) the wrist-friendly insertion, and a try counts only if
+    `robot` executes it without touching the scene (`arm_hits`)."""
     start = nominal_start(cell) if start is None else np.asarray(start, float)
-    side = choose_side(cell, start) if side is None else side
+    side = choose_side(cell, start, robot) if side is None else side
     for _ in range(max_tries):
-        tilt = rng.uniform(*style.tilt_deg)
-        yaw = SIDES[side][1] + rng.uniform(-style.yaw_jitter_deg, style.yaw_jitter_deg)
-        key, names = keyframes(cell, start, side, tilt, yaw, below=rng.uniform(0.04, 0.08),
-                               above=rng.uniform(0.04, 0.07), level_h=rng.uniform(0.13, 0.2),
-                               start_yaw_deg=rng.normal(0.0, 1.0))
+        if cell.webs:
+            tilt = rng.uniform(*style.low_tilt_deg)
+            yaw = SIDES[side][1] + rng.uniform(-style.low_yaw_jitter_deg, style.low_yaw_jitter_deg)
+            key, names = keyframes_low(cell, start, side, tilt, yaw, offset=rng.uniform(*style.low_offset_m),
+                                       level_bottom=rng.uniform(*style.low_level_m),
+                                       start_yaw_deg=rng.normal(0.0, 1.0))
+        else:
+            tilt = rng.uniform(*style.tilt_deg)
+            yaw = SIDES[side][1] + rng.uniform(-style.yaw_jitter_deg, style.yaw_jitter_deg)
+            key, names = keyframes(cell, start, side, tilt, yaw, below=rng.uniform(0.04, 0.08),
+                                   above=rng.uniform(0.04, 0.07), level_h=rng.uniform(0.13, 0.2),
+                                   start_yaw_deg=rng.normal(0.0, 1.0))
         t, poses = sample_motion(key, names, rng, style)
-        if not collides(cell, poses):
+        if not collides(cell, poses) and not (cell.webs and arm_hits(cell, poses, robot)):
             t_ns = t0_ns + np.round(t * 1e9).astype(np.int64)
             return Demo(name, t_ns, poses, tuple(cell.target), side)
     raise BadInput(f"cell {cell.target}: the scripted expert found no collision-free way in "

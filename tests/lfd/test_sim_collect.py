@@ -95,3 +95,29 @@ def test_blocked_cell_is_bad_input():
     cell = C.CellSpec(target=(2, 0), obstacles=(C.duct_over(2, 0, bottom=0.12),))
     with pytest.raises(BadInput, match=r"cell \(2, 0\).*duct_2_0"):
         collect.expert_demo(cell, None, np.random.default_rng(0), max_tries=3)
+
+
+def test_realistic_cell_insertion_is_wrist_friendly():
+    # the steep in-plane insertion of the simple cell carries the gripper / wrist into the
+    # grid once every link is checked; the low insertion clears tile and arm (docs/lfd.md)
+    cell = C.site((2, 0), "realistic")
+    start = collect.nominal_start(cell)
+    steep, _ = collect.keyframes(cell, start, 0, 55.0, 45.0)
+    hit = collect.arm_hits(cell, collect._dense_path(steep))
+    assert hit.startswith(("link_", "gripper-"))
+    low, names = collect.keyframes_low(cell, start, 0, 22.0, 45.0)
+    path = collect._dense_path(low)
+    assert "lift" in names and not collect.collides(cell, path) and collect.arm_hits(cell, path) == ""
+
+
+def test_realistic_demos_are_executable_by_the_arm():
+    cell = C.site((2, 1), "realistic")
+    rng = np.random.default_rng(1)
+    style = collect.ExpertStyle(rot_drift_deg=C.ROT_DRIFT_DEG["realistic"])
+    for k in range(2):
+        d = collect.expert_demo(cell, collect.nominal_start(cell) + rng.normal(0, 0.04, 3), rng, style)
+        assert not collect.collides(cell, d.poses, margin=0.0)
+        assert collect.arm_hits(cell, d.poses, step_m=0.002) == ""
+        tilt = np.degrees(np.arccos(np.clip(Rotation.from_quat(d.poses[:, 3:]).as_matrix()[:, 2, 2], -1, 1)))
+        assert 18 < tilt.max() < 30                      # the low insertion, not the steep one
+        assert np.linalg.norm(d.poses[-1, :2] - cell.target_center()[:2]) < 0.003
