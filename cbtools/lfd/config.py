@@ -15,6 +15,7 @@ import numpy as np
 
 from cbtools.errors import BadInput
 from cbtools.params import param
+from cbtools.pipeline import executors as X
 from cbtools.lfd import checks as K
 from cbtools.lfd import sim_names as N
 from cbtools.lfd.experiment import ExperimentConfig

@@ -132,3 +132,18 @@ def test_refine_stage_with_a_users_demonstration(chain, tmp_path):
         assert r.topics() == ["/refine/gc", "/refine/result", "/trajectory/ee_pose"]
     traj = read_frame(tmp_path / "r.mcap", "/trajectory/ee_pose")
     assert traj["pose_position_x"].max() > 0.35  # it went round
+
+
+def test_refine_without_a_demo_log_asks_a_human_like_demonstrator():
+    # Algorithm 4's human starts near the failed start, not on it, with its own noise (issue 11)
+    from cbtools.lfd.config import RefineConfig
+    from cbtools.lfd.stages_algo import _human_demo
+    from cbtools.sim import ceiling as C
+
+    cell = C.site((3, 1), "realistic")
+    start = np.array([1.55, 0.55, 1.65])
+    demo = _human_demo(cell, start, 1500, RefineConfig(cell=(3, 1)), np.random.default_rng(0))
+    assert len(demo) >= 1700
+    assert 0.005 < np.linalg.norm(demo[0, :3] - start) < 0.25
+    again = _human_demo(cell, start, 1500, RefineConfig(cell=(3, 1), start_spread_m=0.0), np.random.default_rng(0))
+    assert np.linalg.norm(again[0, :3] - start) < 0.02          # tremor only
