@@ -63,10 +63,10 @@ def test_experiment_log_holds_every_trial(run_dir):
 def test_single_cell_chain_succeeds(run_dir):
     out, _ = run_dir
     trial = read_frame(out / "cell_trial.mcap", "/trials/gco/result")
-    # the realistic cell (default): judged, and when it fails it says why (docs/lfd.md: the
-    # scripted expert's insertion brings the wrist into the grid, arm_collision)
-    assert trial["failure_reason"].to_list() == ["arm_collision"]
-    assert trial["collided_with"].to_list()[0].startswith(("link_", "gripper-"))
+    # the realistic cell (default): the arm-aware demonstrator's way in is one the whole arm can
+    # follow, and so is the GCO trajectory learnt from it (links and gripper checked)
+    assert trial["success"].to_list() == [True], trial.select(["failure_reason", "collided_with"])
+    assert trial["non_overlap_cm3"][0] <= 30.0
     joints = read_frame(out / "cell_joints.mcap", "/trajectory/joint_states")
     assert len(joints) == 1500
     demos = read_frame(out / "demos.mcap", "/demos/cell2_0_0/ee_pose")
