@@ -80,7 +80,12 @@ def run_pipeline(pipeline: Path = typer.Argument(..., help="A pipelines/*.toml f
                                             "--out that this runner did not write."),
                  set_: List[str] = typer.Option([], "--set", help="Override a parameter: "
                                                 "STAGE.KEY=VALUE (TOML value)."),
-                 quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output.")):
+                 quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output."),
+                 executor: str = typer.Option("local", "--executor", help="local: the stages in "
+                                              "order on this machine; ray: each stage when its inputs "
+                                              "exist, independent ones at once, shards on the cluster."),
+                 ray_address: str = typer.Option("", "--ray-address", help="Ray cluster for --executor "
+                                                 "ray; empty: $CBTOOLS_RAY_ADDRESS, else a local Ray.")):
     """Run a pipeline's stages in order, skipping those whose inputs and params are unchanged.
 
     Each stage writes <out>/<name>.mcap; a file there that the runner did not write itself
@@ -88,7 +93,8 @@ def run_pipeline(pipeline: Path = typer.Argument(..., help="A pipelines/*.toml f
     """
     from cbtools.pipeline.runner import print_summary, run_file
 
-    results = run_file(pipeline, out, force=force, overrides=set_, quiet=quiet)
+    results = run_file(pipeline, out, force=force, overrides=set_, quiet=quiet, executor=executor,
+                       ray_address=ray_address)
     print_summary(results)
 
 

@@ -22,6 +22,7 @@ from cbtools.errors import BadInput
 from cbtools.log.reader import check_mcap_file
 from cbtools.log.writer import LogWriter, Provenance, rfc3339_now
 from cbtools.params import check_config, check_params, secret_fields
+from cbtools.pipeline.executors import placement
 
 
 @dataclass(frozen=True)
@@ -205,7 +206,8 @@ def run_stage(name: str, inputs: Sequence[str | Path], output: str | Path,
     ctx = StageContext(spec, paths, output, cfg, seed=seed, quiet=quiet, force=force,
                        input_hashes=hashes, start_time=rfc3339_now())
     try:
-        result = spec.fn(ctx, cfg) or {}
+        with placement(cfg, stage=name, seed=seed, quiet=quiet):   # where its shards run
+            result = spec.fn(ctx, cfg) or {}
     except BaseException:
         for w in ctx.writers:  # only this run's own temporary files; nothing else is touched
             w.abort()

@@ -191,6 +191,10 @@ class RefineConfig:
     """Boxes grown by this much (m) in the collision check."""
     cell_model: str = param("realistic", choices=C.CELLS,
                             help="Cell model of --cell: realistic (T-bars with webs) or simple (flanges only).")
+    start_spread_m: float = param(0.04, min=0.0, max=1.0,
+                                  help="Without a demonstration log: std (m, per axis) of the scripted "
+                                       "demonstrator's start about the trajectory's start (Algorithm 4's human "
+                                       "starts near the failed start, not on it).")
 
     def __post_init__(self):
         if self.cell is not None:
@@ -303,12 +307,18 @@ class EvaluateStageConfig:
     min_success: float = -1.0
     """Fail (exit 1) when the success rate is below this percentage; < 0: no check."""
     processes: int = 1
-    """Worker processes."""
+    """Worker processes (--executor local)."""
     cell: str = param("realistic", choices=C.CELLS,
                       help="Cell model: realistic (T-bar webs; robot links and gripper checked: "
                            "arm_collision) or simple (flanges only, the tile alone checked).")
+    executor: str = param("local", choices=X.EXECUTORS, help=X.EXECUTOR_HELP)
+    ray_address: str = param("", help=X.ADDRESS_HELP)
+
+    def redacted(self, params: dict) -> dict:
+        return X.without_placement(params)   # where it ran changes no result
 
     def __post_init__(self):
+        X.check_placement(self.executor, self.ray_address)
         if self.target:
             if len(parse_cells(self.target, "--target")) != 1:
                 raise ValueError(f"target must be one cell IX,IY, got {self.target!r}")
@@ -328,8 +338,14 @@ class ExperimentStageConfig(ExperimentConfig):
     else GCOT) is below this percentage; < 0: no check."""
     save_paths: int = 2
     """Tile paths of the first trials of each method written to the log (for the view)."""
+    executor: str = param("local", choices=X.EXECUTORS, help=X.EXECUTOR_HELP)
+    ray_address: str = param("", help=X.ADDRESS_HELP)
+
+    def redacted(self, params: dict) -> dict:
+        return X.without_placement(params)   # where it ran changes no result
 
     def __post_init__(self):
         super().__post_init__()
+        X.check_placement(self.executor, self.ray_address)
         _min_success(self.min_success)
         K.number("save_paths", self.save_paths, 0, K.MAX_STARTS, integer=True, why="MAX_STARTS")

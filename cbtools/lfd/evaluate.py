@@ -231,8 +231,13 @@ def _worker(args):
 
 def evaluate_trials(trials: list[Trial], cfg: EvalConfig = EvalConfig(), progress=None) -> list[TrialResult]:
     """Execute every trial; results in the order of `trials`. `progress(n_done)` is called
-    as trials finish (single process: after each; pool: after each shard)."""
-    if cfg.processes == 1 or len(trials) < 2:
+    as trials finish (one process: after each; otherwise after each shard). The trials run as
+    shards on the stage's executor (cbtools.pipeline.executors: `cfg.processes` local processes
+    unless it runs on Ray), one simulated world per shard."""
+    from cbtools.pipeline import executors
+
+    ex = executors.current(cfg.processes)
+    if (ex.name == "local" and ex.parallelism == 1) or len(trials) < 2:
         from cbtools.sim.ceiling_world import CeilingWorld
 
         out = []
@@ -244,18 +249,14 @@ def evaluate_trials(trials: list[Trial], cfg: EvalConfig = EvalConfig(), progres
                 if progress:
                     progress(1)
         return out
-    import multiprocessing as mp
-
-    n_shards = min(len(trials), cfg.processes)       # one world per worker
+    n_shards = min(len(trials), ex.parallelism)       # one world per worker
     shards = [trials[k::n_shards] for k in range(n_shards)]
-    ctx = mp.get_context("spawn")
     results: list = [None] * len(trials)
-    with ctx.Pool(cfg.processes) as pool:
-        for k, res in enumerate(pool.imap(_worker, [(s, cfg) for s in shards])):
-            for j, r in enumerate(res):
-                results[k + j * n_shards] = r
-            if progress:
-                progress(len(res))
+    for k, res in enumerate(ex.map(_worker, shards, shared=(cfg,), passthrough=(TrialTooLong,))):
+        for j, r in enumerate(res):
+            results[k + j * n_shards] = r
+        if progress:
+            progress(len(res))
     return results
 
 

@@ -293,29 +293,19 @@ def _execute(args) -> tuple[list[Plan], list[E.TrialResult]]:
 
 
 def execute(work: list[Unit], gcs: dict, cfg: ExperimentConfig, progress=None):
-    """Run the units on `cfg.processes` workers; (plans, results) in unit order."""
-    n_shards = 1 if cfg.processes == 1 else max(1, min(len(work), cfg.processes * 4))
-    shards = [work[k::n_shards] for k in range(n_shards)]
-    args = [(s, gcs, cfg) for s in shards]
-    pool = None
-    if cfg.processes == 1:
-        done = map(_execute, args)
-    else:
-        import multiprocessing as mp
+    """Run the units as shards on the stage's executor (cbtools.pipeline.executors: `cfg.processes`
+    local processes unless it runs on Ray); (plans, results), shard by shard in shard order."""
+    from cbtools.pipeline import executors
 
-        pool = mp.get_context("spawn").Pool(cfg.processes)
-        done = pool.imap(_execute, args)
+    ex = executors.current(cfg.processes)
+    n_shards = 1 if ex.parallelism == 1 else max(1, min(len(work), ex.parallelism * 4))
+    shards = [work[k::n_shards] for k in range(n_shards)]
     plans, results = [], []
-    try:
-        for p, r in done:
-            plans += p
-            results += r
-            if progress:
-                progress(len(r))
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
+    for p, r in ex.map(_execute, shards, shared=(gcs, cfg), passthrough=(E.TrialTooLong,)):
+        plans += p
+        results += r
+        if progress:
+            progress(len(r))
     return plans, results
 
 

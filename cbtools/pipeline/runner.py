@@ -1,4 +1,5 @@
-"""The local executor: run stages in order, cache on (stage version, params, seed, input hashes)."""
+"""Run a pipeline: stages in order (or concurrently on Ray), cached on (stage version, params,
+seed, input hashes); placement fields (executor, ray_address) are not part of the key."""
 
 from __future__ import annotations
 
@@ -21,6 +22,9 @@ class StageRun:
     status: str
     seconds: float
     figures: dict = field(default_factory=dict)
+    started: float = 0.0
+    """Wall-clock start and end (time.time(), s) of a stage that ran."""
+    ended: float = 0.0
 
 
 def resolve_inputs(pipeline: Pipeline, entry: StageEntry, outputs: dict[str, Path]) -> list[Path]:
@@ -107,57 +111,168 @@ def output_is_ours(output: Path, record: dict) -> bool:
 
 
 def run_pipeline(pipeline: Pipeline, out: Path, *, force: bool = False,
-                 quiet: bool = False) -> list[StageRun]:
-    """Run the stages in order into `out`.
+                 quiet: bool = False, executor: str = "local", ray_address: str = "") -> list[StageRun]:
+    """Run the stages into `out`: in order (local), or on Ray each stage as soon as the stages
+    it reads have finished, independent ones at the same time (`executor="ray"`; its fan-out
+    stages then put their shards on the cluster too). The same cache keys and records either way.
 
     A stage's output is replaced only when it is the file the runner itself wrote last
     time (its sha256 is in `.cache/<stage>.json`); any other file there is the user's and
     is kept unless `force` (`cbtools run --force`).
     """
-    from cbtools.stage import run_stage, sha256_file
+    from cbtools.pipeline import executors
+    from cbtools.stage import run_stage
 
+    if executor not in executors.EXECUTORS:
+        raise BadInput(f"--executor {executor!r}: expected one of {', '.join(executors.EXECUTORS)}")
     out = Path(out)
     cache_dir = prepare_out(out)
+    if executor == "ray":
+        return run_on_ray(pipeline, out, cache_dir, force=force, ray_address=ray_address)
     outputs: dict[str, Path] = {}
     runs: list[StageRun] = []
     for entry in pipeline.stages:
-        output = out / entry.output_name
-        outputs[entry.name] = output
-        inputs = resolve_inputs(pipeline, entry, outputs)
-        try:
-            key = cache_key(entry, inputs)
-        except CbtoolsError as exc:
-            raise type(exc)(f"stage '{entry.name}' ({entry.command}): {exc}") from None
-        record_path = cache_dir / f"{entry.name}.json"
-        record = read_record(record_path)
-        ours = output_is_ours(output, record)
-        if not force and ours and record["key"] == key:
-            runs.append(StageRun(entry.name, entry.command, output, "cached", 0.0,
-                                 record.get("figures", {})))
+        step = prepare_stage(pipeline, entry, out, cache_dir, outputs, force)
+        if isinstance(step, StageRun):
+            runs.append(step)
             continue
-        if os.path.lexists(output) and not ours and not force:
-            raise BadInput(f"stage '{entry.name}' ({entry.command}): {output} exists and is not "
-                           "the output this runner wrote there last; pass --force to "
-                           "overwrite it")
-        t0 = time.perf_counter()
+        started = time.time()
         try:
-            figures = run_stage(entry.command, inputs, output, entry.params,
-                                force=ours or force, seed=entry.seed, quiet=quiet)
+            figures = run_stage(entry.command, step.inputs, step.output, entry.params,
+                                force=step.ours or force, seed=entry.seed, quiet=quiet)
         except CbtoolsError as exc:
             raise type(exc)(f"stage '{entry.name}' ({entry.command}): {exc}") from None
-        seconds = time.perf_counter() - t0
-        try:
-            write_record(record_path, {"key": key, "output_sha256": sha256_file(output),
-                                       "figures": figures})
-        except CbtoolsError as exc:
-            raise type(exc)(f"stage '{entry.name}' ({entry.command}): cannot record the run "
-                            f"in {record_path}: {exc}") from None
-        runs.append(StageRun(entry.name, entry.command, output, "ran", seconds, figures))
+        runs.append(finish_stage(entry, step, figures, started, time.time()))
     return runs
 
 
-def run_file(path: Path, out: Path, *, force: bool = False, overrides=(), quiet: bool = False):
-    return run_pipeline(load_pipeline(path, list(overrides)), out, force=force, quiet=quiet)
+@dataclass
+class Step:
+    """A stage that has to run: where, on what, and under which cache key."""
+
+    output: Path
+    inputs: list[Path]
+    key: str
+    record_path: Path
+    ours: bool
+
+
+def prepare_stage(pipeline: Pipeline, entry: StageEntry, out: Path, cache_dir: Path,
+                  outputs: dict[str, Path], force: bool) -> "Step | StageRun":
+    """The cached StageRun when the stage's key is unchanged, else the Step to run (BadInput
+    when its output is a file the runner did not write and not `force`)."""
+    output = out / entry.output_name
+    outputs[entry.name] = output
+    inputs = resolve_inputs(pipeline, entry, outputs)
+    try:
+        key = cache_key(entry, inputs)
+    except CbtoolsError as exc:
+        raise type(exc)(f"stage '{entry.name}' ({entry.command}): {exc}") from None
+    record_path = cache_dir / f"{entry.name}.json"
+    record = read_record(record_path)
+    ours = output_is_ours(output, record)
+    if not force and ours and record["key"] == key:
+        return StageRun(entry.name, entry.command, output, "cached", 0.0, record.get("figures", {}))
+    if os.path.lexists(output) and not ours and not force:
+        raise BadInput(f"stage '{entry.name}' ({entry.command}): {output} exists and is not "
+                       "the output this runner wrote there last; pass --force to "
+                       "overwrite it")
+    return Step(output, inputs, key, record_path, ours)
+
+
+def finish_stage(entry: StageEntry, step: Step, figures: dict, started: float, ended: float) -> StageRun:
+    """Record the run (`.cache/<stage>.json`) and its row of the summary."""
+    from cbtools.stage import sha256_file
+
+    try:
+        write_record(step.record_path, {"key": step.key, "output_sha256": sha256_file(step.output),
+                                        "figures": figures})
+    except CbtoolsError as exc:
+        raise type(exc)(f"stage '{entry.name}' ({entry.command}): cannot record the run "
+                        f"in {step.record_path}: {exc}") from None
+    return StageRun(entry.name, entry.command, step.output, "ran", ended - started, figures, started, ended)
+
+
+# -- concurrent stages on Ray ----------------------------------------------------------------
+def run_on_ray(pipeline: Pipeline, out: Path, cache_dir: Path, *, force: bool = False,
+               ray_address: str = "") -> list[StageRun]:
+    """Each stage a Ray task on this machine's node (stages read and write files in `out`),
+    started when the stages it reads have finished; a fan-out stage's shards go anywhere in the
+    cluster. The summary keeps the pipeline's order. A failing stage cancels the others."""
+    from cbtools.pipeline import executors
+
+    ray = executors.connect(ray_address)     # BadInput when Ray is missing
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    here = NodeAffinitySchedulingStrategy(ray.get_runtime_context().get_node_id(), soft=False)
+    task = ray.remote(num_cpus=1, max_retries=0)(_stage_task).options(scheduling_strategy=here)
+    deps = {e.name: {r[1:] for r in e.inputs if r.startswith("@")} for e in pipeline.stages}
+    outputs: dict[str, Path] = {}
+    runs: dict[str, StageRun] = {}
+    running: dict = {}      # ObjectRef -> (entry, step)
+    try:
+        while len(runs) < len(pipeline.stages):
+            busy = {e.name for e, _ in running.values()}
+            for entry in pipeline.stages:
+                if entry.name in runs or entry.name in busy or not deps[entry.name] <= set(runs):
+                    continue
+                step = prepare_stage(pipeline, entry, out, cache_dir, outputs, force)
+                if isinstance(step, StageRun):
+                    runs[entry.name] = step
+                    continue
+                ref = task.remote(entry.command, step.inputs, step.output, _on_ray(entry),
+                                  step.ours or force, entry.seed, os.getcwd())
+                running[ref] = (entry, step)
+            if not running:
+                continue
+            (ref,), _ = ray.wait(list(running), num_returns=1)
+            entry, step = running.pop(ref)
+            res = ray.get(ref)
+            if "error" in res:
+                exc = res["error"]
+                raise type(exc)(f"stage '{entry.name}' ({entry.command}): {exc}")
+            runs[entry.name] = finish_stage(entry, step, res["figures"], res["started"], res["ended"])
+    finally:  # a failure or Ctrl-C: the other stages stop and remove their temporary files
+        for ref in running:
+            ray.cancel(ref, force=False)
+        if running:
+            ray.wait(list(running), num_returns=len(running), timeout=30)
+    return [runs[e.name] for e in pipeline.stages]
+
+
+def _on_ray(entry: StageEntry) -> dict:
+    """The stage's params with its shards on Ray too, where it fans out and says nothing else."""
+    from dataclasses import fields
+
+    from cbtools.stage import get_stage
+
+    names = {f.name for f in fields(get_stage(entry.command).config)}
+    if "executor" in names and "executor" not in entry.params:
+        return {**entry.params, "executor": "ray"}
+    return entry.params
+
+
+def _stage_task(command: str, inputs: list, output: Path, params: dict, force: bool, seed,
+                cwd: str) -> dict:
+    """One stage in a Ray worker, in the driver's directory (the paths are the driver's); a
+    CbtoolsError comes back as a value, re-raised by the driver."""
+    from cbtools.stage import run_stage
+
+    started, before = time.time(), os.getcwd()
+    os.chdir(cwd)
+    try:
+        figures = run_stage(command, inputs, output, params, force=force, seed=seed, quiet=True)
+    except CbtoolsError as exc:
+        return {"error": exc}
+    finally:
+        os.chdir(before)
+    return {"figures": figures, "started": started, "ended": time.time()}
+
+
+def run_file(path: Path, out: Path, *, force: bool = False, overrides=(), quiet: bool = False,
+             executor: str = "local", ray_address: str = ""):
+    return run_pipeline(load_pipeline(path, list(overrides)), out, force=force, quiet=quiet,
+                        executor=executor, ray_address=ray_address)
 
 
 def print_summary(runs: list[StageRun]) -> None:

@@ -9,7 +9,6 @@ same images. IMU and encoder streams run continuously on the one simulation cloc
 
 from __future__ import annotations
 
-import multiprocessing as mp
 from dataclasses import dataclass, replace
 from typing import Iterator
 
@@ -134,15 +133,28 @@ def camera_frames(rig: Rig, run: RunPlan) -> dict[str, np.ndarray]:
 _WORKER: dict = {}
 
 
-def _init_worker(machine: str, cam: Pinhole) -> None:
+def _world(machine: str, cam: Pinhole):
+    """This process's rig and World for (machine, camera): made on its first shard, kept for
+    the next ones (a pool process or a Ray worker renders many)."""
     from cbtools.sim.excavator_world import World
 
-    rig = make_rig(machine)
-    _WORKER.update(rig=rig, world=World(rig, cam))
+    if _WORKER.get("key") != (machine, cam):
+        _close_world()
+        rig = make_rig(machine)
+        _WORKER.update(key=(machine, cam), rig=rig, world=World(rig, cam))
+    return _WORKER["rig"], _WORKER["world"]
 
 
-def _render_run(run: RunPlan) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    rig, world = _WORKER["rig"], _WORKER["world"]
+def _close_world() -> None:
+    if "world" in _WORKER:
+        _WORKER.pop("world").close()
+    _WORKER.clear()
+
+
+def _render_run(args) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """One shard: every frame of one run, (rgb, depth_m, labels) per trigger."""
+    run, machine, cam = args
+    rig, world = _world(machine, cam)
     world.set_scene(run.scene)
     T_opt = link_to_optical(run.world_T_camera)
     frames = rig.fk(run.joints)
@@ -154,19 +166,17 @@ def _render_run(run: RunPlan) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 
 def render_runs(plan: Plan, workers: int = 1) -> Iterator[tuple[RunPlan, list]]:
-    """(run, [(rgb, depth_m, labels), ...]) in run order; runs are rendered in parallel."""
-    if workers <= 1 or len(plan.runs) == 1:
-        _init_worker(plan.machine, plan.cam)
-        try:
-            for run in plan.runs:
-                yield run, _render_run(run)
-        finally:
-            _WORKER.pop("world").close()
-        return
-    ctx = mp.get_context("fork")
-    with ctx.Pool(workers, initializer=_init_worker, initargs=(plan.machine, plan.cam)) as pool:
-        for run, frames in zip(plan.runs, pool.imap(_render_run, plan.runs, chunksize=1)):
-            yield run, frames
+    """(run, [(rgb, depth_m, labels), ...]) in run order; the runs are shards on the stage's
+    executor (cbtools.pipeline.executors: `workers` forked processes unless it runs on Ray),
+    streamed back one run at a time. The caller's progress bar is the one over the shards."""
+    from cbtools.pipeline import executors
+
+    ex = executors.current(workers, start_method="fork")
+    try:
+        shards = ex.map(_render_run, plan.runs, shared=(plan.machine, plan.cam), bar=False)
+        yield from zip(plan.runs, shards)
+    finally:
+        _close_world()   # the World of this process, when it rendered here
 
 
 # -- continuous truth: encoders and IMUs -----------------------------------------------------

@@ -6,6 +6,8 @@ import math
 from dataclasses import dataclass, fields
 
 from cbtools.errors import BadInput
+from cbtools.params import param
+from cbtools.pipeline import executors as X
 from cbtools.pose import constants as C
 from cbtools.pose.checks import check_count, check_range, human_bytes
 from cbtools.pose.imu import IMU_RANGES, ImuParams
@@ -70,6 +72,8 @@ class CollectConfig:
     """Encoder (JointState) rate, Hz; every trigger instant is sampled as well."""
     workers: int = 1
     """Processes rendering runs in parallel (shards by camera pose; output is identical)."""
+    executor: str = param("local", choices=X.EXECUTORS, help=X.EXECUTOR_HELP)
+    ray_address: str = param("", help=X.ADDRESS_HELP)
     imu_rate: float = ImuParams.rate_hz
     """IMU output rate, Hz."""
     gyro_noise: float = ImuParams.gyro_noise
@@ -101,7 +105,11 @@ class CollectConfig:
     dropout_duration: float = ImuParams.dropout_duration
     """Mean IMU dropout length, s."""
 
+    def redacted(self, params: dict) -> dict:
+        return X.without_placement(params)   # where it ran changes no result
+
     def __post_init__(self) -> None:
+        X.check_placement(self.executor, self.ray_address)
         if self.machine not in MACHINES:
             raise BadInput(f"--machine '{self.machine}' is unknown; known machines: {', '.join(MACHINES)}")
         if isinstance(self.frames, int) and not isinstance(self.frames, bool) and self.frames < 1:
