@@ -347,6 +347,22 @@ def expert_demo(cell: C.CellSpec, start: np.ndarray | None, rng: np.random.Gener
                    f"after {max_tries} tries (obstacles: {', '.join(b.name for b in cell.obstacles) or 'none'})")
 
 
+def refinement_demo(cell: C.CellSpec, start: np.ndarray, n: int, spread_m: float, rng: np.random.Generator,
+                    tries: int = 5) -> np.ndarray | None:
+    """Algorithm 4's new demonstration (N, 7), as a person gives it: from a start drawn
+    N(0, spread_m) per axis about the failed `start`, with the demonstrator's noise (and drift
+    on the realistic cell), at least n + 200 samples (refine aligns it onto the GC's n phases).
+    None if no draw of `tries` lets the expert in."""
+    style = ExpertStyle(samples=(max(2000, n + 200), max(6000, n + 2000)),
+                        rot_drift_deg=C.ROT_DRIFT_DEG["realistic" if cell.webs else "simple"])
+    for _ in range(tries):
+        try:
+            return expert_demo(cell, start + rng.normal(0.0, spread_m, 3), rng, style).poses
+        except BadInput:
+            continue
+    return None
+
+
 def collect_demos(targets=C.DEMO_TARGETS, per_target: int = 4, seed: int = 0,
                   style: ExpertStyle = ExpertStyle(), obstacles=C.SITE_DUCTS) -> list[Demo]:
     """`per_target` demonstrations into each target cell from similar starts, recorded one

@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cbtools.errors import BadInput
 from cbtools.lfd import evaluate as E
 from cbtools.sim import ceiling as C
 
@@ -204,7 +203,7 @@ def plan_unit(unit: Unit, gc, cfg: ExperimentConfig) -> list[Plan]:
     Algorithm 3 (+ GCOT refined by Algorithm 4 on a collision, + GCT level) in phase 2."""
     from dataclasses import replace
 
-    from cbtools.lfd.collect import ExpertStyle, expert_demo
+    from cbtools.lfd.collect import refinement_demo
     from cbtools.lfd.refine import boxes_array, check_collision, landing_for, refine
     from cbtools.lfd.reproduce import reproduce, reproduce_detail
 
@@ -231,19 +230,11 @@ def plan_unit(unit: Unit, gc, cfg: ExperimentConfig) -> list[Plan]:
         landing = landing_for(cell)
         if check_collision(rep.gc, boxes_array(cell.boxes()), rep.trajectory, landing=landing).collides:
             # Algorithm 4's human: a demonstration of this scene from a start near the failed
-            # one (not the test start), with the demonstrator's own noise; refine aligns it
-            # onto the adapted GC's n phases, so it records at least that many samples
-            style = ExpertStyle(samples=(max(2000, rep.gc.n + 200), max(6000, rep.gc.n + 2000)),
-                                rot_drift_deg=C.ROT_DRIFT_DEG[cfg.cell])
-            new_demo = None
-            for _ in range(5):   # a start the demonstrator can install from (rarely redrawn)
-                try:
-                    new_demo = expert_demo(cell, p0 + rng.normal(0.0, cfg.refine_start_m, 3), rng, style).poses
-                    break
-                except BadInput:
-                    continue
+            # one (not the test start), with the demonstrator's own noise
+            new_demo = refinement_demo(cell, p0, rep.gc.n, cfg.refine_start_m, rng)
             if new_demo is None:
-                raise ValueError(f"cell {cell.target}: no refinement demonstration near the start {p0.round(3).tolist()}")
+                raise ValueError(f"cell {cell.target}: no refinement demonstration near the start "
+                                 f"{p0.round(3).tolist()}")
             traj = refine(rep.gc, boxes_array(cell.boxes()), new_demo, rep.trajectory, method="gco",
                           epsilon=cfg.epsilon, landing=landing).trajectory
             plans.append(Plan("gcot_refined", i, cell, traj, p0, refined=True))

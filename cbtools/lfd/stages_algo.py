@@ -224,24 +224,6 @@ def _scene(cfg: RefineConfig):
     return boxes_array(cell.boxes()), cell
 
 
-def _human_demo(cell, start: np.ndarray, n: int, cfg: RefineConfig, rng: np.random.Generator) -> np.ndarray:
-    """Algorithm 4's new demonstration by the scripted expert, as `lfd-experiment` asks it: from
-    a start drawn about the failed one, with the demonstrator's noise (and drift on the
-    realistic cell), at least n + 200 samples (refine aligns it onto the GC's n phases)."""
-    from cbtools.lfd.collect import ExpertStyle, expert_demo
-    from cbtools.sim import ceiling as C
-
-    style = ExpertStyle(samples=(max(2000, n + 200), max(6000, n + 2000)),
-                        rot_drift_deg=C.ROT_DRIFT_DEG["realistic" if cell.webs else "simple"])
-    for _ in range(5):
-        try:
-            return expert_demo(cell, start + rng.normal(0.0, cfg.start_spread_m, 3), rng, style).poses
-        except BadInput:
-            continue
-    raise BadInput(f"cell {cell.target}: the scripted demonstrator found no way in from near the start "
-                   f"{np.round(start, 3).tolist()}; give a new demonstration log as the second input")
-
-
 @stage("refine", config=RefineConfig, version="2")
 def refine_stage(ctx: StageContext, cfg: RefineConfig) -> dict:
     from cbtools.lfd.refine import check_collision, landing_for, refine
@@ -262,7 +244,12 @@ def refine_stage(ctx: StageContext, cfg: RefineConfig) -> dict:
         if len(ctx.inputs) == 2:
             new_demo = load_demos([ctx.inputs[1]], cfg.demo_topic, min_count=1).poses[0]
         elif cell is not None:
-            new_demo = _human_demo(cell, traj[0, :3], gc.n, cfg, np.random.default_rng(ctx.seed))
+            from cbtools.lfd.collect import refinement_demo
+
+            new_demo = refinement_demo(cell, traj[0, :3], gc.n, cfg.start_spread_m, np.random.default_rng(ctx.seed))
+            if new_demo is None:
+                raise BadInput(f"cell {cell.target}: the scripted demonstrator found no way in from near the start "
+                               f"{np.round(traj[0, :3], 3).tolist()}; give a new demonstration log as the second input")
         else:
             raise BadInput("the trajectory collides: give a new demonstration log as the second input")
     try:

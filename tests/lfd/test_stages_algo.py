@@ -136,14 +136,13 @@ def test_refine_stage_with_a_users_demonstration(chain, tmp_path):
 
 def test_refine_without_a_demo_log_asks_a_human_like_demonstrator():
     # Algorithm 4's human starts near the failed start, not on it, with its own noise (issue 11)
-    from cbtools.lfd.config import RefineConfig
-    from cbtools.lfd.stages_algo import _human_demo
+    from cbtools.lfd.collect import refinement_demo
     from cbtools.sim import ceiling as C
 
     cell = C.site((3, 1), "realistic")
     start = np.array([1.55, 0.55, 1.65])
-    demo = _human_demo(cell, start, 1500, RefineConfig(cell=(3, 1)), np.random.default_rng(0))
+    demo = refinement_demo(cell, start, 1500, 0.04, np.random.default_rng(0))
     assert len(demo) >= 1700
     assert 0.005 < np.linalg.norm(demo[0, :3] - start) < 0.25
-    again = _human_demo(cell, start, 1500, RefineConfig(cell=(3, 1), start_spread_m=0.0), np.random.default_rng(0))
+    again = refinement_demo(cell, start, 1500, 0.0, np.random.default_rng(0))
     assert np.linalg.norm(again[0, :3] - start) < 0.02          # tremor only
