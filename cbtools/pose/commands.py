@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from cbtools.cli_stage import Args, stage_command
+from cbtools.pose import est2d_config, imuscore_config, lift_config
 from cbtools.pose.config import AnnotateConfig, CollectConfig, ImportConfig, OccludeConfig
 
 
@@ -22,3 +23,6 @@ def register(app: typer.Typer) -> None:
     stage_command(app, "import-images", ImportConfig,
                   "A user's annotated images (+ IMU CSV) -> the log shape of a collection.",
                   inputs=Args.one("folder", "Folder of images (png/jpg)."))
+    # the estimators (issue 12)
+    for part in (est2d_config, lift_config, imuscore_config):
+        part.register(app)

@@ -118,7 +118,8 @@ def _keypoints(rec: dict, w: int, h: int) -> dict:
         xs = list(pts[inside, 0]) + [cx]
         bbox = np.array([max(min(xs), 0), max(cy - half, 0), min(max(xs), w - 1), min(cy + half, h - 1)])
     return {"x": pts[:, 0], "y": pts[:, 1], "visibility": vis, "bbox": bbox,
-            "objpos": np.asarray(rec["objpos"], dtype=np.float64), "scale": float(rec["scale_provided"])}
+            "objpos": np.asarray(rec["objpos"], dtype=np.float64), "scale": float(rec["scale_provided"]),
+            "score": M.truth_score(pts)}
 
 
 def read_imu_csv(path: Path) -> list[tuple[int, str, list[float]]]:

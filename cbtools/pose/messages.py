@@ -267,13 +267,19 @@ def keypoints2d_message(t_ns: int, ann, is_val: bool, run: int, image_name: str,
             "x": ann.uv[:, 0], "y": ann.uv[:, 1], "visibility": ann.visibility.astype(np.uint8),
             "bbox": ann.bbox, "objpos": ann.objpos, "scale": ann.scale,
             "is_validation": bool(is_val), "run": int(run), "image_name": image_name,
-            "image_topic": image_topic}
+            "image_topic": image_topic, "score": truth_score(ann.uv)}
 
 
 def keypoints3d_message(t_ns: int, ann, is_val: bool, run: int) -> dict:
     return {"header": header(t_ns, C.CAMERA_OPTICAL_FRAME), "names": list(C.KEYPOINTS),
             "u": ann.uv[:, 0], "v": ann.uv[:, 1], "x": ann.xyz[:, 0], "y": ann.xyz[:, 1],
-            "z": ann.xyz[:, 2], "is_validation": bool(is_val), "run": int(run)}
+            "z": ann.xyz[:, 2], "is_validation": bool(is_val), "run": int(run),
+            "score": truth_score(ann.uv)}
+
+
+def truth_score(uv: np.ndarray) -> np.ndarray:
+    """Score of an annotation: 1 where the keypoint projects (finite uv), 0 where not."""
+    return np.isfinite(np.asarray(uv, dtype=np.float64)).all(axis=-1).astype(np.float64)
 
 
 def imu_records(frame: str, t_ns: np.ndarray, q: np.ndarray, gyro: np.ndarray, accel: np.ndarray,

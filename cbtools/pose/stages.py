@@ -78,3 +78,7 @@ def import_stage(ctx: StageContext, cfg: ImportConfig) -> dict:
     folder = _one_input(ctx, "image folder")
     with ctx.writer() as w:
         return import_folder(folder, w, cfg)
+
+
+# The estimators (issue 12) register their stages on import.
+from cbtools.pose import est2d_stages, imuscore_stages, lift_stages  # noqa: E402,F401

@@ -15,3 +15,4 @@ bool is_validation        # true: validation/test split, false: training split
 uint32 run                # collection run (camera pose) the image belongs to
 string image_name         # image file name in the exported annotation files
 string image_topic        # topic of the image annotated (same log time), e.g. /camera/image_raw
+float64[] score           # per keypoint confidence, ~1 sure, 0 missing (estimates: heatmap peak / filter; annotations: 1 if it projects)

@@ -10,3 +10,4 @@ float64[] y               # m, camera optical frame
 float64[] z               # m, camera optical frame: the depth along the optical axis (Y3d Z)
 bool is_validation        # true: validation/test split
 uint32 run                # collection run (camera pose)
+float64[] score           # per keypoint confidence, ~1 sure, 0 missing (estimates: heatmap peak / filter; annotations: 1 if it projects)

@@ -1,0 +1,3 @@
+"""The est2d estimator stages (issue 12): thin adapters; heavy imports inside the functions."""
+
+from __future__ import annotations
