@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from cbtools.pose.constants import (KEYPOINTS, SKELETON, TOPIC_IMAGE, VIS_OCCLUDED,
-                                    VIS_OUTSIDE, VIS_VISIBLE)
+from cbtools.pose.constants import (KEYPOINTS, SKELETON, TOPIC_IMAGE,
+                                    TOPIC_KEYPOINTS_3D, TOPIC_POSE_2D, TOPIC_POSE_3D,
+                                    TOPIC_POSE_FUSED, TOPIC_POSE_IMU, VIS_OCCLUDED, VIS_OUTSIDE,
+                                    VIS_VISIBLE)
 from cbtools.view.registry import blueprint, has, panels, renderer, state
 
 COLOURS = {VIS_VISIBLE: (40, 220, 60), VIS_OCCLUDED: (255, 60, 40), VIS_OUTSIDE: (150, 150, 150)}
@@ -25,10 +27,41 @@ def _vis(msg) -> np.ndarray:
     return np.frombuffer(bytes(v), dtype=np.uint8) if not isinstance(v, np.ndarray) else v.astype(np.uint8)
 
 
+ESTIMATES = {TOPIC_POSE_2D: ("vision 2D", (255, 150, 0)), TOPIC_POSE_3D: ("vision 3D", (255, 220, 0)),
+             TOPIC_POSE_IMU: ("IMU", (70, 150, 255)), TOPIC_POSE_FUSED: ("fused", (230, 60, 230))}
+"""Estimate topic -> (name, colour) of its skeleton (Fig 2.19: truth, vision, sensor, fused).
+The truth (annotation) is white bones with keypoints coloured by visibility."""
+_image_topic: dict[str, str] = state({})
+
+
+def _estimate_skeleton(rr, base: str, xy: np.ndarray, names, label: str, colour, plane,
+                       score=None) -> None:
+    """Keypoints and bones of one estimate over the image, in the topic's colour."""
+    shown = np.isfinite(xy).all(axis=1)
+    labels = [f"{label}: {n}" + (f" ({s:.2f})" if score is not None and len(score) == len(names) else "")
+              for n, s in zip(np.array(names)[shown], (np.asarray(score)[shown] if score is not None
+                                                       and len(score) == len(names) else shown[shown]))]
+    rr.log(base + "/keypoints", rr.Points2D(xy[shown], colors=colour, radii=2.0, labels=labels), plane)
+    idx = {k: i for i, k in enumerate(names)}
+    bones = [[xy[idx[a]], xy[idx[b]]] for a, b in SKELETON
+             if a in idx and b in idx and shown[idx[a]] and shown[idx[b]]]
+    rr.log(base + "/skeleton", rr.LineStrips2D(bones, colors=colour, radii=1.0, labels=label), plane)
+
+
 @renderer("cbtools_msgs/msg/Keypoints2D")
 def draw_keypoints2d(rr, entity: str, msg, log_time_ns: int) -> None:
-    """Keypoints coloured by visibility, bones and the bbox, over the image they annotate."""
-    base = (msg.image_topic or TOPIC_IMAGE).rstrip("/") + "/annotation"
+    """Annotation: keypoints coloured by visibility, bones and the bbox, over the image they
+    annotate. Estimate (/pose2d/keypoints): its skeleton in its own colour over the image."""
+    image = (msg.image_topic or TOPIC_IMAGE).rstrip("/")
+    _image_topic["image"] = image
+    if entity in ESTIMATES:
+        label, colour = ESTIMATES[entity]
+        xy = np.column_stack([np.asarray(msg.x), np.asarray(msg.y)]) + 0.5
+        _estimate_skeleton(rr, image + "/estimates" + entity, xy, list(msg.names), label, colour,
+                           rr.CoordinateFrame(image_plane(msg.header.frame_id)),
+                           getattr(msg, "score", None))
+        return
+    base = image + "/annotation"
     plane = rr.CoordinateFrame(image_plane(msg.header.frame_id))
     vis = _vis(msg)
     # Rerun puts the centre of pixel (0, 0) at (0.5, 0.5); cbtools (ROS) at (0, 0).
@@ -50,15 +83,26 @@ def draw_keypoints2d(rr, entity: str, msg, log_time_ns: int) -> None:
 
 @renderer("cbtools_msgs/msg/Keypoints3D")
 def draw_keypoints3d(rr, entity: str, msg, log_time_ns: int) -> None:
-    """Keypoints and bones in the camera optical frame (m)."""
+    """Keypoints and bones in the camera optical frame (m): the truth green and orange, an
+    estimate in its topic's colour, and also projected over the image (u, v)."""
     frame = rr.CoordinateFrame(msg.header.frame_id or "camera_optical")
     p = np.column_stack([np.asarray(msg.x), np.asarray(msg.y), np.asarray(msg.z)])
-    rr.log(entity + "/keypoints", rr.Points3D(p, labels=list(msg.names), radii=0.05,
-                                              colors=(40, 220, 60)), frame)
+    label, colour = ESTIMATES.get(entity, ("truth", None))
+    shown = np.isfinite(p).all(axis=1)
+    names = np.array(list(msg.names))
+    rr.log(entity + "/keypoints", rr.Points3D(p[shown], labels=[f"{label}: {n}" for n in names[shown]],
+                                              radii=0.05, colors=colour or (40, 220, 60)), frame)
     idx = {k: i for i, k in enumerate(msg.names)}
     rr.log(entity + "/skeleton", rr.LineStrips3D(
-        [[p[idx[a]], p[idx[b]]] for a, b in SKELETON if a in idx and b in idx],
-        colors=(255, 140, 0), radii=0.03), frame)
+        [[p[idx[a]], p[idx[b]]] for a, b in SKELETON
+         if a in idx and b in idx and shown[idx[a]] and shown[idx[b]]],
+        colors=colour or (255, 140, 0), radii=0.03, labels=label), frame)
+    if colour is not None:
+        uv = np.column_stack([np.asarray(msg.u), np.asarray(msg.v)]) + 0.5
+        image = _image_topic.get("image", TOPIC_IMAGE)
+        _estimate_skeleton(rr, image + "/estimates" + entity, uv, list(msg.names), label, colour,
+                           rr.CoordinateFrame(image_plane(msg.header.frame_id)),
+                           getattr(msg, "score", None))
 
 
 @renderer("cbtools_msgs/msg/OcclusionEvent")
@@ -201,21 +245,36 @@ def draw_segmentation(rr, entity: str, msg, log_time_ns: int) -> None:
            rr.CoordinateFrame(image_plane(msg.header.frame_id)))
 
 
+ESTIMATORS = ("train-2d", "infer-2d", "train-3d", "infer-3d", "imu-pose", "train-fusion", "fuse",
+              "score-pose")
+ERRORS = "/score"
+"""Where score-pose's per-frame error series are (plotted when present)."""
+
+
 def _is_pose(paths: list[str]) -> bool:
-    return any(p.startswith("/pose/") or p.startswith("/imu/") or p == TOPIC_IMAGE for p in paths)
+    return any(p.startswith(("/pose/", "/pose2d/", "/pose3d/", "/pose_imu/", "/pose_fused/", "/imu/"))
+               or p == TOPIC_IMAGE for p in paths)
 
 
-@blueprint("collect-excavator", "annotate", "occlude", "import-images", when=_is_pose)
+@blueprint("collect-excavator", "annotate", "occlude", "import-images", *ESTIMATORS, when=_is_pose)
 def pose_blueprint(rrb, paths: list[str]):
-    """Image with keypoints, skeleton and bbox; depth; segmentation in class colours with its
-    legend; 3D skeleton in the TF tree; per body IMU gyro and accel plots, IMU vs truth."""
+    """Image with keypoints, skeleton and bbox and every estimate's skeleton over it; depth;
+    segmentation in class colours with its legend; the 3D skeletons in the camera frame (truth
+    and estimates) and in the TF tree; per body IMU plots; score-pose's error plots."""
     images = []
-    if has(paths, TOPIC_IMAGE):
-        images.append(rrb.Spatial2DView(origin=TOPIC_IMAGE, name="image + keypoints"))
+    image = next((t for t in (TOPIC_IMAGE, TOPIC_IMAGE + "/compressed") if has(paths, t)), None)
+    if image is not None:
+        images.append(rrb.Spatial2DView(origin=image, name="image + skeletons (truth white, "
+                                        "2D orange, 3D yellow, IMU blue, fused magenta)"))
+    camera = [t for t in (TOPIC_KEYPOINTS_3D, *ESTIMATES) if has(paths, t) and t != TOPIC_POSE_2D]
+    if len(camera) > 1 or any(t in ESTIMATES for t in camera):
+        images.append(rrb.Spatial3DView(
+            origin="/", contents=[f"+ {c}/**" for c in camera], name="3D skeletons (camera frame)",
+            spatial_information=rrb.SpatialInformation(target_frame="camera_optical")))
     if has(paths, SEGMENTATION):
         images.append(rrb.Spatial2DView(origin=SEGMENTATION, contents=["+ $origin", "- $origin/legend"],
                                         name="segmentation (classes)"))
-    from cbtools.pose.constants import TOPIC_DEPTH, TOPIC_KEYPOINTS_3D
+    from cbtools.pose.constants import TOPIC_DEPTH
 
     if has(paths, TOPIC_DEPTH):
         images.append(rrb.Spatial2DView(origin=TOPIC_DEPTH, name="depth"))
@@ -234,6 +293,10 @@ def pose_blueprint(rrb, paths: list[str]):
              for b in BODIES for a in ("yaw", "pitch") if has(paths, f"{PLOTS}/{b}/{a}")]
     if truth:
         tabs.append(rrb.Grid(*truth, grid_columns=4, name="IMU vs truth"))
+    errors = sorted({p.rsplit("/", 1)[0] for p in paths if p.startswith(ERRORS + "/")})
+    if errors:
+        tabs.append(rrb.Grid(*[rrb.TimeSeriesView(origin=e, name=e[len(ERRORS) + 1:]) for e in errors],
+                             name="estimate errors (score-pose)"))
     if SEGMENTATION + "/legend" in paths:
         tabs.append(rrb.TextDocumentView(origin=SEGMENTATION + "/legend", name="segmentation legend"))
     rows = [rrb.Horizontal(*top)] if top else []
