@@ -50,6 +50,24 @@ COMMANDS = {
     "twin-run": lambda log, out, topic: ["twin", "run", "--trajectory", log, "--duration", "0.3",
                                          "-o", out],
     "run-as-pipeline": lambda log, out, topic: ["run", log, "--out", "pipe_out"],
+    # the pose estimators (issue 12): a crafted log as data, as images, as a model, as truth
+    "train-2d": lambda log, out, topic: ["train-2d", log, "-o", out, "--epochs", "1", "--stacks", "1",
+                                         "--width", "16", "--eval-frames", "0"],
+    "infer-2d": lambda log, out, topic: ["infer-2d", FIXTURES / "infer-2d" / "model.mcap", log, "-o", out],
+    "infer-2d-model": lambda log, out, topic: ["infer-2d", log, FIXTURES / "infer-2d" / "input.mcap",
+                                               "-o", out],
+    "train-3d": lambda log, out, topic: ["train-3d", log, "-o", out, "--epochs", "1", "--width", "16"],
+    "infer-3d": lambda log, out, topic: ["infer-3d", FIXTURES / "infer-3d" / "model3d.mcap", log, "-o", out],
+    "infer-3d-model": lambda log, out, topic: ["infer-3d", log, FIXTURES / "infer-3d" / "est2d.mcap",
+                                               "-o", out],
+    "imu-pose": lambda log, out, topic: ["imu-pose", log, "-o", out],
+    "fuse": lambda log, out, topic: ["fuse", log, FIXTURES / "fuse" / "imu.mcap", "-o", out],
+    "fuse-dnn-model": lambda log, out, topic: ["fuse", "--method", "dnn", "--model", log,
+                                               FIXTURES / "fuse-dnn" / "est2d.mcap",
+                                               FIXTURES / "fuse-dnn" / "imu.mcap", "-o", out],
+    "score-pose": lambda log, out, topic: ["score-pose", log, "--json"],
+    "score-pose-estimate": lambda log, out, topic: ["score-pose", FIXTURES / "annotate" / "golden.mcap",
+                                                    log, "-o", out],
 }
 SUFFIX = {"export-csv": ".csv", "export-parquet": ".parquet", "view": ".rrd"}
 
