@@ -23,7 +23,7 @@ def test_small_pose_pipeline_tables_and_view(tmp_path, cli):
     for table in ("Table 2.3", "PCKb@0.5", "Table 2.4", "Table 2.5", "3D Vision-based", "Sensor-based"):
         assert table in lab, table
     assert "Table 2.6" in runs["score_site"].figures["report"]
-    assert "drone45" in runs["score_site"].figures["report"] or "drone" in runs["score_site"].figures["report"]
+    assert "45°" in runs["score_site"].figures["report"]   # drone view angles
     protocol = runs["score_occlusion"].figures["report"]
     assert "Fig 2.21/2.22/2.25" in protocol and "Cumulative" in protocol
 
