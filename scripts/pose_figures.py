@@ -11,7 +11,8 @@ Writes, from the result's ``protocol`` section (the §2.6.3 occlusion protocol):
 * ``fig_2_22_cumulative.png``: cumulative bucket error per axis over the points, one panel per
   method (the seed draws it for vision only);
 * ``fig_2_25_fusion.png``: bucket X, Y, Z error per point for every method (vision, IMU,
-  EKF, DNN, ...) and their mean per axis.
+  EKF, DNN, ...) and their mean per axis;
+* with ``--curves MODEL.mcap...``, ``learning_curves.png``: the models' ``/train/*`` series.
 
 The protocol's phases are shaded: IMU missing (4-6), bucket covered (10-12), both (13-16).
 """
@@ -118,14 +119,56 @@ def figures(result: dict, out: Path, prefix: str = "") -> list[Path]:
     return written
 
 
+def curves(models: list[Path], out: Path, prefix: str = "") -> Path:
+    """``learning_curves.png``: every ``/train/*`` series (one JointState per epoch, position[0]
+    the value) of the given model logs (train-2d, train-3d, train-fusion), one panel per model;
+    the held-out (``val_``) series are evaluation only."""
+    from cbtools.log import LogReader
+
+    fig, axes = plt.subplots(1, len(models), figsize=(4.5 * len(models), 3.6), squeeze=False)
+    for ax, path in zip(axes[0], models):
+        with LogReader(path) as r:
+            stage = (r.provenance() or {}).get("stage", path.stem)
+            twin = None
+            for topic in r.topics():
+                if not topic.startswith("/train/") or topic.endswith("/lr"):
+                    continue
+                pts = [(m.log_time_ns / 1e9, float(m.msg.position[0])) for m in r.messages(topic)]
+                name = topic[len("/train/"):]
+                if "pck" in name and twin is None:
+                    twin = ax.twinx()
+                    twin.set_ylabel("PCKb@0.5 (%)")
+                target = twin if "pck" in name else ax
+                target.plot(*zip(*pts), ("--" if name.startswith("val") else "-") + ("o" if "pck" in name else ""),
+                            label=name, markersize=3, color="tab:green" if "pck" in name else None)
+            if twin is not None:
+                twin.legend(fontsize=7, loc="center right")
+            ax.set_ylabel("loss")
+        ax.set_title(f"{path.stem} ({stage})")
+        ax.set_xlabel("epoch")
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    p = out / f"{prefix}learning_curves.png"
+    fig.savefig(p, dpi=120)
+    plt.close(fig)
+    return p
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("result", type=Path, help="score-pose --json output, or a score-pose -o log")
     ap.add_argument("-o", "--out", type=Path, required=True, help="folder for the PNGs")
     ap.add_argument("--prefix", default="", help="file name prefix (e.g. lab_)")
+    ap.add_argument("--curves", type=Path, nargs="*", default=[],
+                    help="model logs (train-2d/3d/fusion) whose /train/* curves to draw")
     args = ap.parse_args(argv)
     for p in figures(load(args.result), args.out, args.prefix):
         print(p)
+    if args.curves:
+        print(curves(args.curves, args.out, args.prefix))
     return 0
 
 
