@@ -101,6 +101,7 @@ def figures(result: dict, out: Path, prefix: str = "") -> list[Path]:
         for a, style in zip(AXES, ("-", "x-", "o-")):
             ax.plot(points, r["cumulative"][a], style, label=a.upper())
         ax.set_title(f"{_label(m)}: cumulative error")
+        ax.set_xticks(points)
         ax.set_xlabel("protocol point")
         ax.set_ylabel("mm")
         ax.grid(alpha=0.3)
