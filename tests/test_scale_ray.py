@@ -114,13 +114,27 @@ def test_evaluate_same_messages_local_and_ray(tmp_path, ray_shards):
     assert not same_messages(outs["local1"], outs["ray"])
 
 
+def _descends_from_us(pid: int) -> bool:
+    """Whether this test process is an ancestor of `pid` (the Ray it started: its raylet and
+    workers are our descendants), so a Ray run by another test worker (xdist) is not seen."""
+    me = os.getpid()
+    while pid > 1:
+        if pid == me:
+            return True
+        try:
+            pid = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            return False
+    return False
+
+
 def _ray_workers_running_a_shard() -> list[int]:
-    """PIDs of Ray workers executing a shard (Ray titles them 'ray::_call')."""
+    """PIDs of this test's Ray workers executing a shard (Ray titles them 'ray::_call')."""
     pids = []
     for d in Path("/proc").iterdir():
         if d.name.isdigit():
             try:
-                if (d / "cmdline").read_bytes().startswith(b"ray::_call"):
+                if (d / "cmdline").read_bytes().startswith(b"ray::_call") and _descends_from_us(int(d.name)):
                     pids.append(int(d.name))
             except OSError:
                 continue
