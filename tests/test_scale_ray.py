@@ -204,6 +204,17 @@ def test_a_shard_that_raises_names_it_and_leaves_no_output(tmp_path, monkeypatch
 def test_ctrl_c_cancels_the_shards_and_leaves_no_partial(tmp_path, monkeypatch):
     import _thread
 
+    # Ctrl-C as a terminal delivers it: Python's own SIGINT handler. interrupt_main() does
+    # nothing where SIGINT is ignored, as it can be in a pytest-xdist worker after other tests.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        _ctrl_c_case(tmp_path, monkeypatch, _thread)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _ctrl_c_case(tmp_path, monkeypatch, _thread):
+
     from cbtools.log.atomic import partials
     from cbtools.pose import collect
 
