@@ -27,7 +27,7 @@ app = typer.Typer(
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 
-DOMAINS = ("lfd", "twin", "pose")
+DOMAINS = ("lfd", "twin", "pose", "ctrl")
 
 
 @app.command()

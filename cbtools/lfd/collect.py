@@ -257,8 +257,9 @@ def collides(cell: C.CellSpec, poses: np.ndarray, margin: float = 0.003) -> bool
     return bool(C.tile_overlaps(keep[::2], cell.boxes(), margin=margin).any())
 
 
-def choose_side(cell: C.CellSpec, start: np.ndarray, robot: str = "kr120") -> int:
-    """The first insertion option (SIDES order) whose nominal motion clears the scene."""
+def choose_side(cell: C.CellSpec, start: np.ndarray, robot: str = "kr120", arm: bool = True) -> int:
+    """The first insertion option (SIDES order) whose nominal motion clears the scene (with
+    `arm` False the robot is not checked on the realistic cell: the tile alone)."""
     for side in range(len(SIDES)):
         if cell.webs:
             key, _ = keyframes_low(cell, start, side, 22.0, SIDES[side][1])
@@ -266,7 +267,7 @@ def choose_side(cell: C.CellSpec, start: np.ndarray, robot: str = "kr120") -> in
             # 2 cm of room from ducts and deck; the grid, which this insertion passes within
             # a few centimetres of by design, at the demonstration's own 3 mm; and the arm
             clear = not C.tile_overlaps(path, tuple(cell.obstacles) + (cell.deck(),), margin=0.02).any()
-            if clear and not collides(cell, path) and not arm_hits(cell, path, robot):
+            if clear and not collides(cell, path) and not (arm and arm_hits(cell, path, robot)):
                 return side
             continue
         key, names = keyframes(cell, start, side, 55.0, SIDES[side][1])
@@ -319,13 +320,14 @@ def _dense_path(key: np.ndarray, per_segment: int = 60) -> np.ndarray:
 
 def expert_demo(cell: C.CellSpec, start: np.ndarray | None, rng: np.random.Generator,
                 style: ExpertStyle = ExpertStyle(), name: str = "demo", t0_ns: int = 0,
-                side: int | None = None, max_tries: int = 30, robot: str = "kr120") -> Demo:
+                side: int | None = None, max_tries: int = 30, robot: str = "kr120", arm: bool = True) -> Demo:
     """One collision-free demonstration into `cell` from `start` (3,) (None: the nominal start).
 
     On the realistic cell (`cell.webs`) the wrist-friendly insertion, and a try counts only if
-    `robot` executes it without touching the scene (`arm_hits`)."""
+    `robot` executes it without touching the scene (`arm_hits`); with `arm` False only the
+    tile is checked (the CTRL videos, which do not show the robot)."""
     start = nominal_start(cell) if start is None else np.asarray(start, float)
-    side = choose_side(cell, start, robot) if side is None else side
+    side = choose_side(cell, start, robot, arm) if side is None else side
     for _ in range(max_tries):
         if cell.webs:
             tilt = rng.uniform(*style.low_tilt_deg)
@@ -340,7 +342,7 @@ def expert_demo(cell: C.CellSpec, start: np.ndarray | None, rng: np.random.Gener
                                    above=rng.uniform(0.04, 0.07), level_h=rng.uniform(0.13, 0.2),
                                    start_yaw_deg=rng.normal(0.0, 1.0))
         t, poses = sample_motion(key, names, rng, style)
-        if not collides(cell, poses) and not (cell.webs and arm_hits(cell, poses, robot)):
+        if not collides(cell, poses) and not (cell.webs and arm and arm_hits(cell, poses, robot)):
             t_ns = t0_ns + np.round(t * 1e9).astype(np.int64)
             return Demo(name, t_ns, poses, tuple(cell.target), side)
     raise BadInput(f"cell {cell.target}: the scripted expert found no collision-free way in "

@@ -33,10 +33,13 @@ EXTRA2 = ("gcot_refined", "gct_level")
 orientations, full-pose IK: our earlier reading), and GCOT + Algorithm 4 refinement."""
 POSITION_ONLY = ("gc", "gct")
 """Methods whose trajectories are executed from positions alone (ik position_only)."""
-PAPER_RATE = {"gco": 98.0, "gco1": 75.3, "gc": 16.0, "gcot": 82.0, "gct": 3.0}
+CTRL1, CTRL2 = ("ctrl",), ("ctrl_new",)
+"""The visual method's rows (issue 13): run-ctrl's trials, read from its log by lfd-experiment."""
+PAPER_RATE = {"gco": 98.0, "gco1": 75.3, "gc": 16.0, "gcot": 82.0, "gct": 3.0, "ctrl": 71.3, "ctrl_new": 66.0}
 """The paper's success rates, %: Tables 3.4 and 3.5; its GCO row (75.3%) is one critical
 orientation, and §3.6.4 reports 98.0% with several."""
-PAPER_COUNTS = {"gco": (147, 3), "gco1": (113, 37), "gc": (24, 126), "gcot": (82, 18), "gct": (3, 97)}
+PAPER_COUNTS = {"gco": (147, 3), "gco1": (113, 37), "gc": (24, 126), "gcot": (82, 18), "gct": (3, 97),
+                "ctrl": (107, 43), "ctrl_new": (66, 34)}
 """The paper's (successes, failures) per row (Tables 3.4, 3.5; GCO several: §3.6.4, 34 of the
 37 resolved)."""
 
@@ -326,6 +329,7 @@ def run_experiment(demos: list[np.ndarray], cfg: ExperimentConfig, seed: int = 0
 
 NAMES = {"gco": "GCO (several critical orientations)", "gco1": "GCO (one critical orientation)",
          "gc": "GC (positions only)", "gcot": "GCOT", "gct": "GCT (positions only)",
+         "ctrl": "CTRL", "ctrl_new": "CTRL",
          "gco1_min": "+ GCO1, literal min-area insertion", "gc_level": "+ GC, tile held level",
          "gcot_refined": "+ GCOT + refinement (Alg. 4)", "gct_level": "+ GCT, tile held level"}
 """Row labels; '+' marks our extra rows (not in the seed's tables)."""
@@ -336,8 +340,8 @@ def format_table(summaries: dict[str, dict], cell: str = "") -> str:
     with the paper's counts beside them, then our labelled extra rows ('+')."""
     lines = []
     where = f" [{cell} cell]" if cell else ""
-    for title, methods in ((f"Table 3.4  phase 1: start on the GC, demonstrated targets{where}", PHASE1 + EXTRA1),
-                           (f"Table 3.5  phase 2: new start and target locations{where}", PHASE2 + EXTRA2)):
+    for title, methods in ((f"Table 3.4  phase 1: start on the GC, demonstrated targets{where}", PHASE1 + CTRL1 + EXTRA1),
+                           (f"Table 3.5  phase 2: new start and target locations{where}", PHASE2 + CTRL2 + EXTRA2)):
         rows = [m for m in methods if m in summaries]
         if not rows:
             continue

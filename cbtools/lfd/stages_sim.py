@@ -272,8 +272,16 @@ def experiment_stage(ctx: StageContext, cfg: ExperimentStageConfig) -> dict:
 
     from cbtools.lfd import experiment as X
 
+    from cbtools.ctrl import tables as CT
+
     demos, names, frames = [], [], {}
-    for p in ctx.inputs:
+    ctrl_logs, translation_logs, demo_logs = [], [], []
+    for p in ctx.inputs:       # run-ctrl / translate logs add the CTRL rows and Table 3.3
+        trials, translations = CT.ctrl_kinds(p)
+        (ctrl_logs if trials else translation_logs if translations else demo_logs).append(p)
+        if trials and translations:
+            translation_logs.append(p)
+    for p in demo_logs:
         for t in pose_topics(p, cfg.topic):
             t_ns, poses, frame = read_poses(p, t)
             K.checked_poses(poses, t_ns, f"{p}: topic '{t}'", min_count=2)   # BadInput: NaN, zero quaternion
@@ -291,10 +299,17 @@ def experiment_stage(ctx: StageContext, cfg: ExperimentStageConfig) -> dict:
         res = X.run_experiment(demos, xcfg, seed=ctx.seed if ctx.seed is not None else 0, names=names)
     except ValueError as exc:
         raise BadInput(str(exc)) from None
+    res.results.update(CT.read_trials(ctrl_logs))
     summaries = {m: res.summary(m) for m in res.results}
     table = X.format_table(summaries, cfg.cell)
+    translations = CT.read_translations(translation_logs)
+    if translations:
+        from cbtools.ctrl.translate import format_table3
+
+        table = format_table3(translations) + "\n" + table
     print(table, file=sys.stdout, flush=True)
-    phase = ({m: "phase1" for m in X.PHASE1 + X.EXTRA1} | {m: "phase2" for m in X.PHASE2 + X.EXTRA2})
+    phase = ({m: "phase1" for m in X.PHASE1 + X.EXTRA1 + ("ctrl",)}
+             | {m: "phase2" for m in X.PHASE2 + X.EXTRA2 + ("ctrl_new",)})
     paths = {(m, p.index): p.trajectory for m, plans in res.plans.items() for p in plans[: cfg.save_paths]}
     # the gate: GCO, and phase 2 as it ran before the seed's rows split it (GCOT + refinement
     # when refinement runs, GCOT otherwise); every row is reported whatever the gate says

@@ -29,14 +29,20 @@ from cbtools.errors import BadInput
 WEIGHTS_ATTACHMENT = "weights.pt"
 WEIGHTS_MEDIA_TYPE = "application/x-pytorch"
 MODEL_RECORD = "cbtools.model"
-KINDS = {"pose2d": "StackedHourglass", "pose3d": "LiftingNet", "fusion": "LiftingNet"}
-"""Model kind -> the `cbtools.pose.nets` class it builds."""
-MADE_BY = {"pose2d": "train-2d", "pose3d": "train-3d", "fusion": "train-fusion"}
+KINDS = {"pose2d": "StackedHourglass", "pose3d": "LiftingNet", "fusion": "LiftingNet",
+         "ctrl": "CtrlNet", "ctrl_policy": "PolicyNet"}
+"""Model kind -> the class it builds (in the module of MODULES, default `cbtools.pose.nets`)."""
+MODULES = {"ctrl": "cbtools.ctrl.model", "ctrl_policy": "cbtools.ctrl.policy"}
+MADE_BY = {"pose2d": "train-2d", "pose3d": "train-3d", "fusion": "train-fusion", "ctrl": "train-ctrl",
+           "ctrl_policy": "train-policy"}
 ARCH_LIMITS = {
     "StackedHourglass": {"n_stacks": (1, 16), "width": (2, 1024), "n_joints": (1, 64), "increase": (0, 1024),
                          "depth": (1, 6), "in_channels": (1, 4)},
     "LiftingNet": {"n_in": (1, 1024), "n_out": (1, 1024), "width": (1, 8192), "blocks": (1, 8),
                    "dropout": (0.0, 0.99), "n_imu": (0, 1024)},
+    "CtrlNet": {"size": (16, 256), "z": (1, 4096), "dropout": (0.0, 0.99), "batch_norm": (0, 1)},
+    "PolicyNet": {"n_obs": (1, 4096), "n_act": (1, 64), "width": (1, 4096), "layers": (1, 8), "heads": (1, 5000),
+                  "ctx_size": (0, 256), "ctx_z": (0, 4096), "ctx_batch_norm": (0, 1)},
 }
 """The constructor arguments a model log may set, and their ranges (far above both presets)."""
 
@@ -53,9 +59,10 @@ class ModelLog:
 
     def build(self):
         """The network with the weights loaded (eval mode). BadInput if they do not fit."""
-        from cbtools.pose import nets
+        import importlib
 
-        net = getattr(nets, KINDS[self.kind])(**self.arch)
+        module = importlib.import_module(MODULES.get(self.kind, "cbtools.pose.nets"))
+        net = getattr(module, KINDS[self.kind])(**self.arch)
         own = net.state_dict()
         missing = sorted(set(own) - set(self.state_dict))
         unexpected = sorted(set(self.state_dict) - set(own))
