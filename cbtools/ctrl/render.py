@@ -99,15 +99,16 @@ def _iso_campose() -> tuple[float, ...]:
     return tuple(round(v, 6) for v in campose_from_pose(look_at(ISO_EYE, ISO_AT)))
 
 
-ISO_EYE = (-0.5, -3.5, -0.5)
-"""Where the iso camera is, m (world): below the grid, off the -y end of the cells, a little to -x."""
-ISO_AT = (1.0, -1.0, 2.0)
+ISO_EYE = (2.35, -3.93, -0.91)
+"""Where the iso camera is, m (world): below the grid and off its -y end (chosen by a search for
+the largest image of the cells x 1..3, y -3..3 and the starts, looking up 41 deg)."""
+ISO_AT = (1.15, -0.71, 2.07)
 """The point the iso camera looks at, m (world); level camera, no roll."""
 
 
 VIEWS: dict[str, View] = {
-    # eye ISO_EYE (-0.5, -3.5, -0.5) m looking at ISO_AT (1.0, -1.0, 2.0) m
-    "iso": View("iso", _iso_campose(), 60.0),
+    # eye ISO_EYE (2.35, -3.93, -0.91) m looking at ISO_AT (1.15, -0.71, 2.07) m
+    "iso": View("iso", _iso_campose(), 41.0),
     # eye (1.15, 0, -3.0) m, looking straight up (+z); image right = world -y, image down = world +x
     "bottom": View("bottom", (1.15, 0.0, -3.0, 0.0, -np.pi / 2, 0.0), 56.0),
 }
