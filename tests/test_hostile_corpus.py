@@ -24,6 +24,7 @@ from cbtest import FIXTURES, ROOT
 hostile_logs = pytest.importorskip("hostile_logs")
 
 STANDARD = FIXTURES / "log" / "standard.mcap"
+TRANSLATE = FIXTURES / "translate"
 
 # command -> argv builder (log, output, topic); {out} is the case's output path.
 COMMANDS = {
@@ -68,6 +69,20 @@ COMMANDS = {
     "score-pose": lambda log, out, topic: ["score-pose", log, "--json"],
     "score-pose-estimate": lambda log, out, topic: ["score-pose", FIXTURES / "annotate" / "golden.mcap",
                                                     log, "-o", out],
+    # the visual method (issue 13): a crafted log as demonstrations, videos, model, scenes, policy
+    "render-demos": lambda log, out, topic: ["render-demos", log, "-o", out, "--size", "16", "--frames", "3",
+                                             "--topic", "*"],
+    "train-ctrl": lambda log, out, topic: ["train-ctrl", log, "-o", out, "--iterations", "1", "--batch", "2"],
+    "translate-model": lambda log, out, topic: ["translate", log, TRANSLATE / "videos.mcap",
+                                                TRANSLATE / "scenes.mcap", "-o", out],
+    "translate-videos": lambda log, out, topic: ["translate", TRANSLATE / "model.mcap", log,
+                                                 TRANSLATE / "scenes.mcap", "-o", out],
+    "translate-scenes": lambda log, out, topic: ["translate", TRANSLATE / "model.mcap",
+                                                 TRANSLATE / "videos.mcap", log, "-o", out],
+    "train-policy-scenes": lambda log, out, topic: ["train-policy", TRANSLATE / "model.mcap",
+                                                    TRANSLATE / "videos.mcap", log, "-o", out,
+                                                    "--timesteps", "16", "--n-steps", "16"],
+    "run-ctrl-policy": lambda log, out, topic: ["run-ctrl", log, TRANSLATE / "scenes.mcap", "-o", out],
 }
 SUFFIX = {"export-csv": ".csv", "export-parquet": ".parquet", "view": ".rrd"}
 

@@ -183,7 +183,8 @@ def train_policy_stage(ctx: StageContext, cfg: TrainPolicyConfig) -> dict:
         write_model(w, N.POLICY_KIND, net.arch, net.state_dict(), extra)
     steps = sum(s.history[-1]["timesteps"] for _, s in runs if s.history)
     last = [s.history[-1] for _, s in runs if s.history]
-    figures.update({"timesteps": steps, "steps_per_s": round(steps / seconds, 1) if seconds else None,
+    trpo_s = sum(s.seconds for _, s in runs)
+    figures.update({"timesteps": steps, "steps_per_s": round(steps / trpo_s, 1) if trpo_s else None,
                     "seconds": round(seconds, 1)})
     if last:
         figures.update({"final_mean_return": round(float(np.mean([r["mean_return"] for r in last])), 4),

@@ -18,12 +18,12 @@ def test_trpo_learns_on_the_oracle_reward():
     from cbtools.ctrl.policy import train
 
     env = E.TileEnv(make_scenes(C.DEMO_TARGETS[1:2]))
-    cfg = TrainPolicyConfig(reward="oracle", timesteps=4096, n_steps=512)
+    cfg = TrainPolicyConfig(reward="oracle", timesteps=3072, n_steps=512)
     _, stats = train(env, cfg, seed=0)
     env.close()
     ret = [row["mean_return"] for row in stats.history]
     dist = [row["final_distance_m"] for row in stats.history]
-    assert len(ret) == 8
+    assert len(ret) == 6
     assert np.mean(ret[-2:]) > np.mean(ret[:2]) + 0.5
     assert np.mean(dist[-2:]) < 0.7 * np.mean(dist[:2])
     assert stats.steps_per_s > 0
