@@ -41,7 +41,7 @@ ALIGN_WEIGHT = 1000.0
 def to_tensor(images: np.ndarray) -> torch.Tensor:
     """uint8 images (..., H, W, 3) RGB -> float32 (N..., 3, H, W) in [-1, 1] (x / 127.5 - 1)."""
     a = np.asarray(images)
-    t = torch.from_numpy(np.ascontiguousarray(a)).to(torch.float32)
+    t = torch.from_numpy(np.array(a, dtype=np.float32))      # a copy: inputs may be read-only
     t = t.movedim(-1, -3)
     return t / 127.5 - 1.0
 
