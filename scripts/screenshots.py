@@ -7,6 +7,7 @@ Recordings (made in --work, reused when present):
   lfd   the LfD small pipeline: one cell's demos, GC, trajectory, and the experiment's trials
   pose  a 16-frame site dataset with its annotation
   twin  a 5 s twin run
+  ctrl  the CTRL small pipeline: videos, scenes, translations and executed trials
 """
 
 from __future__ import annotations
@@ -48,7 +49,14 @@ def twin_logs(work: Path) -> list[Path]:
     return [twin]
 
 
-STUDIES = {"lfd": lfd_logs, "pose": pose_logs, "twin": twin_logs}
+def ctrl_logs(work: Path) -> list[Path]:
+    out = work / "ctrl_small"
+    if not (out / "tables.mcap").exists():
+        _run([*CBTOOLS, "run", ROOT / "pipelines/ceiling_tile_ctrl_small.toml", "--out", out, "-q"])
+    return [out / f for f in ("demo_videos.mcap", "scenes1.mcap", "translated1.mcap", "trials1.mcap", "ctrl.mcap")]
+
+
+STUDIES = {"lfd": lfd_logs, "pose": pose_logs, "twin": twin_logs, "ctrl": ctrl_logs}
 
 
 def recording(study: str, work: Path) -> Path:
