@@ -187,20 +187,53 @@ def translated_context(net: CtrlNet, demo_frames: np.ndarray, context: np.ndarra
     if frames.ndim != 5 or frames.shape[-1] != 3:
         raise ValueError(f"demo_frames must be (D, T, H, W, 3), got {frames.shape}")
     d, t = frames.shape[:2]
+    z_s = encode_sources(net, frames, chunk)
+    f, im = translate_encoded(net, z_s, context, chunk)
+    return f.mean(0), im.mean(0)
+
+
+def _channels_last(x: torch.Tensor) -> torch.Tensor:
+    return x.contiguous(memory_format=torch.channels_last)
+
+
+def encode_sources(net: CtrlNet, demo_frames: np.ndarray, chunk: int = 256) -> torch.Tensor:
+    """En_s of every frame of D demonstrations (D, T, H, W, 3) uint8 -> (D, T, z), eval mode,
+    no gradients. They do not depend on the target scene: `translate` encodes them once."""
+    frames = np.asarray(demo_frames)
+    d, t = frames.shape[:2]
     was = net.training
     net.eval()
     try:
-        z_c, skips = net.encode_context(to_tensor(np.asarray(context)[None]))
-        flat = frames.reshape(d * t, *frames.shape[2:])
-        feats, images = [], []
-        for i in range(0, len(flat), chunk):
-            x = to_tensor(flat[i:i + chunk])
-            n = x.shape[0]
-            z_tr = net.translate(net.encode(x), z_c.expand(n, -1))
-            images.append(net.decode(z_tr, [s.expand(n, *s.shape[1:]) for s in skips]))
-            feats.append(z_tr)
-        f = torch.cat(feats).view(d, t, -1).mean(0)
-        im = torch.cat(images).view(d, t, *images[0].shape[1:]).mean(0)
+        with torch.no_grad():
+            flat = frames.reshape(d * t, *frames.shape[2:])
+            net.to(memory_format=torch.channels_last)       # ~2x faster convolutions on CPU
+            z = torch.cat([net.encode(_channels_last(to_tensor(flat[i:i + chunk])))
+                           for i in range(0, len(flat), chunk)])
+    finally:
+        net.train(was)
+    return z.view(d, t, -1)
+
+
+def translate_encoded(net: CtrlNet, z_s: torch.Tensor, context: np.ndarray,
+                      chunk: int = 256) -> tuple[np.ndarray, np.ndarray]:
+    """Encoded demonstrations (D, T, z) translated into one context frame (H, W, 3) uint8:
+    (features T(z_s, z_t) (D, T, z), images M(O_t^d, O_0^t) (D, T, 3, H, W)) float32, eval mode."""
+    d, t = z_s.shape[:2]
+    was = net.training
+    net.eval()
+    try:
+        with torch.no_grad():
+            net.to(memory_format=torch.channels_last)       # the decoder follows its skips' layout
+            z_c, skips = net.encode_context(_channels_last(to_tensor(np.asarray(context)[None])))
+            flat = z_s.reshape(d * t, -1)
+            feats, images = [], []
+            for i in range(0, len(flat), chunk):
+                n = len(flat[i:i + chunk])
+                z_tr = net.translate(flat[i:i + chunk], z_c.expand(n, -1))
+                images.append(net.decode(z_tr, [s.expand(n, *s.shape[1:]) for s in skips]))
+                feats.append(z_tr)
+            f = torch.cat(feats).view(d, t, -1)
+            im = torch.cat(images).view(d, t, *images[0].shape[1:])
     finally:
         net.train(was)
     return f.numpy().astype(np.float32), im.numpy().astype(np.float32)

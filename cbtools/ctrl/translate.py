@@ -218,7 +218,7 @@ def translate(job: Job, writer, cfg, progress: Callable[..., Iterable] | None = 
     {figures, table, results}; prints nothing (the stage prints the table)."""
     import torch
 
-    from cbtools.ctrl.model import to_uint8, translated_context
+    from cbtools.ctrl.model import encode_sources, to_uint8, translate_encoded
     from cbtools.ctrl.render import non_overlap_cm2, read_tile, scene_cell
     from cbtools.pose.messages import header
 
@@ -228,6 +228,10 @@ def translate(job: Job, writer, cfg, progress: Callable[..., Iterable] | None = 
     T = job.frames
     frame_ns = SCENE_NS // T
     results: list[Translation] = []
+    encoded = {}       # En_s of every demonstration frame, per view: the same for every scene
+    for view in usable:
+        demos = [v for v in videos if view in v.frames]
+        encoded[view] = (demos, encode_sources(net, np.stack([v.frames[view] for v in demos])))
     items = list(enumerate(scenes))
     if progress is not None:
         items = progress(items, total=len(items), description="translate")
@@ -238,12 +242,11 @@ def translate(job: Job, writer, cfg, progress: Callable[..., Iterable] | None = 
         for view in usable:
             if view not in images:
                 continue
-            demos = [v for v in videos if view in v.frames]
-            frames = np.stack([v.frames[view] for v in demos])
-            sources = [(MEAN, frames)] + [(_demo_name(v), frames[d:d + 1])
-                                         for d, v in enumerate(demos[:cfg.singly])]
-            for source, fr in sources:
-                _, imgs = translated_context(net, fr, images[view])
+            demos, z_s = encoded[view]
+            _, each = translate_encoded(net, z_s, images[view])          # (D, T, 3, H, W)
+            sources = [(MEAN, each.mean(0))] + [(_demo_name(v), each[d])
+                                                for d, v in enumerate(demos[:cfg.singly])]
+            for source, imgs in sources:
                 out = to_uint8(imgs)
                 topic = N.TRANSLATED_TOPIC.format(scene=scene.name, view=view, source=source)
                 for j, img in enumerate(out):

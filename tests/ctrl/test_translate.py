@@ -91,10 +91,17 @@ def test_oracle_translation_succeeds_and_topics(monkeypatch):
             oracle[(imgs[v].tobytes(), 1)] = bad           # a demo singly: a module off
     r.close()
 
-    def fake_tc(net, demo_frames, context):
-        return np.zeros((3, 5), np.float32), M.to_tensor(oracle[(context.tobytes(), len(demo_frames))]).numpy()
+    def fake_encode(net, demo_frames, chunk=256):
+        return np.zeros((len(demo_frames), 3, 5), np.float32)
 
-    monkeypatch.setattr(M, "translated_context", fake_tc)
+    def fake_translate(net, z_s, context, chunk=256):
+        good = M.to_tensor(oracle[(context.tobytes(), 2)]).numpy()
+        bad = M.to_tensor(oracle[(context.tobytes(), 1)]).numpy()
+        # demo 0 set down a module off, demo 1 so that their mean is on target
+        return np.zeros((2, 3, 5), np.float32), np.stack([bad, 2 * good - bad])
+
+    monkeypatch.setattr(M, "encode_sources", fake_encode)
+    monkeypatch.setattr(M, "translate_encoded", fake_translate)
     vid = np.zeros((3, SIZE, SIZE, 3), np.uint8)
     videos = [SimpleNamespace(name=f"d{i}", frames={"iso": vid, "bottom": vid}) for i in range(2)]
     job = TR.Job(net=None, size=SIZE, views=("iso", "bottom"), scenes=scenes, videos=videos, frames=3)

@@ -80,6 +80,9 @@ def test_phase_scenes():
     assert all(s.target in TRAIN_CELLS for s in r) and r[0].name == "expert_0"
     again = random_scenes(40, np.random.default_rng(1))
     assert all(a == b and np.array_equal(a.start, b.start) for a, b in zip(r, again))
+    p0 = phase_scenes(0, 40, np.random.default_rng(2))     # the learner's training scenes
+    assert all(s.phase == 0 and s.target in TRAIN_CELLS and s.target not in C.NEW_TARGETS for s in p0)
+    assert [s.name for s in p0[:2]] == ["s0", "s1"]
 
 
 def test_render_demos_cli(tmp_path):
