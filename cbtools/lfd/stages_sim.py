@@ -300,6 +300,7 @@ def experiment_stage(ctx: StageContext, cfg: ExperimentStageConfig) -> dict:
     except ValueError as exc:
         raise BadInput(str(exc)) from None
     res.results.update(CT.read_trials(ctrl_logs))
+    res.results = {m: r for m, r in res.results.items() if r}     # --starts 0: no GC rows
     summaries = {m: res.summary(m) for m in res.results}
     table = X.format_table(summaries, cfg.cell)
     translations = CT.read_translations(translation_logs)
