@@ -182,19 +182,13 @@ class _Kinematics:
 
     def __init__(self, robot: str):
         from cbtools.sim import robots
-        from cbtools.sim.bullet import import_pybullet
+        from cbtools.sim.bullet import import_pybullet, robot_joints
 
         self.pb = pb = import_pybullet()
         self.cid = pb.connect(pb.DIRECT)
         self.body = pb.loadURDF(str(robots.urdf_path(robot)), useFixedBase=True, physicsClientId=self.cid)
-        by_name, self.tool = {}, -1
-        for i in range(pb.getNumJoints(self.body, physicsClientId=self.cid)):
-            info = pb.getJointInfo(self.body, i, physicsClientId=self.cid)
-            by_name[info[1].decode()] = i
-            if info[12].decode() == robots.TOOL_LINK:
-                self.tool = i
         self.names = robots.joint_names(robot)
-        self.joints = [by_name[n] for n in self.names]
+        self.joints, self.tool = robot_joints(pb, self.body, self.cid, robot)
         movable = [i for i in range(pb.getNumJoints(self.body, physicsClientId=self.cid))
                    if pb.getJointInfo(self.body, i, physicsClientId=self.cid)[2] != pb.JOINT_FIXED]
         self.columns = [movable.index(j) for j in self.joints]

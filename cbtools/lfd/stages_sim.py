@@ -278,9 +278,12 @@ def experiment_stage(ctx: StageContext, cfg: ExperimentStageConfig) -> dict:
     ctrl_logs, translation_logs, demo_logs = [], [], []
     for p in ctx.inputs:       # run-ctrl / translate logs add the CTRL rows and Table 3.3
         trials, translations = CT.ctrl_kinds(p)
-        (ctrl_logs if trials else translation_logs if translations else demo_logs).append(p)
-        if trials and translations:
+        if trials:
+            ctrl_logs.append(p)
+        if translations:
             translation_logs.append(p)
+        if not (trials or translations):
+            demo_logs.append(p)
     for p in demo_logs:
         for t in pose_topics(p, cfg.topic):
             t_ns, poses, frame = read_poses(p, t)

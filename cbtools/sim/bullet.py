@@ -19,3 +19,17 @@ def import_pybullet():
             os.close(saved)
             os.close(null)
     return sys.modules["pybullet"]
+
+
+def robot_joints(pb, body: int, cid: int, robot: str) -> tuple[list[int], int]:
+    """(pybullet joint indices of `robot`'s joints in cbtools.sim.robots order, index of the
+    tool0 link, -1 if absent) of the loaded URDF `body` in client `cid`."""
+    from cbtools.sim import robots
+
+    by_name, tool = {}, -1
+    for i in range(pb.getNumJoints(body, physicsClientId=cid)):
+        info = pb.getJointInfo(body, i, physicsClientId=cid)
+        by_name[info[1].decode()] = i
+        if info[12].decode() == robots.TOOL_LINK:
+            tool = i
+    return [by_name[n] for n in robots.joint_names(robot)], tool

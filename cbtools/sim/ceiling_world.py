@@ -21,7 +21,7 @@ class CeilingWorld:
     """One pybullet DIRECT client holding robot + scene + tile; reusable across trials."""
 
     def __init__(self, cell: C.CellSpec, robot: str = "kr120"):
-        from cbtools.sim.bullet import import_pybullet
+        from cbtools.sim.bullet import import_pybullet, robot_joints
 
         pb = import_pybullet()
 
@@ -32,13 +32,7 @@ class CeilingWorld:
         self.robot_name = robot
         self.robot = pb.loadURDF(str(robots.urdf_path(robot)), useFixedBase=True,
                                  flags=pb.URDF_USE_SELF_COLLISION * 0, physicsClientId=self.cid)
-        by_name, self.tool = {}, -1
-        for i in range(pb.getNumJoints(self.robot, physicsClientId=self.cid)):
-            info = pb.getJointInfo(self.robot, i, physicsClientId=self.cid)
-            by_name[info[1].decode()] = i
-            if info[12].decode() == robots.TOOL_LINK:
-                self.tool = i
-        self.joints = [by_name[n] for n in robots.joint_names(robot)]
+        self.joints, self.tool = robot_joints(pb, self.robot, self.cid, robot)
         self.tile = None
         self.new_tile()
         self.scene = None
