@@ -13,7 +13,6 @@ import dataclasses
 import hashlib
 import importlib
 import os
-import pkgutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
@@ -51,16 +50,18 @@ def stage(name: str, *, config: type, version: str = "1", inputs: str = "mcap"):
 
 
 def discover() -> None:
-    """Import every `cbtools.<domain>.stages` module so their stages register."""
+    """Import every `stages` module under `cbtools` (a domain's, or a method subpackage's:
+    `cbtools/<study>/<method>/stages.py`) so their stages register.
+
+    Found by walking the source folders, so no package is imported just to be searched.
+    """
     import cbtools
 
-    for mod in pkgutil.iter_modules(cbtools.__path__):
-        if mod.ispkg:
-            try:
-                importlib.import_module(f"cbtools.{mod.name}.stages")
-            except ModuleNotFoundError as exc:
-                if exc.name != f"cbtools.{mod.name}.stages":
-                    raise
+    root = Path(cbtools.__file__).parent
+    for path in sorted(root.rglob("stages.py")):
+        parts = path.relative_to(root).with_suffix("").parts
+        if all((root.joinpath(*parts[:i]) / "__init__.py").exists() for i in range(1, len(parts))):
+            importlib.import_module(".".join(("cbtools",) + parts))
 
 
 def get_stage(name: str) -> StageSpec:

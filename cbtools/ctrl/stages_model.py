@@ -51,7 +51,7 @@ def train_ctrl_stage(ctx: StageContext, cfg: TrainCtrlConfig) -> dict:
     held-out scenes, eval mode) as sensor_msgs/JointState (name [metric], position [value]) at
     log time iteration x 1 ms."""
     from cbtools.ctrl import model as M
-    from cbtools.pose.model_log import write_model
+    from cbtools.model_log import write_model
 
     if not ctx.inputs:
         raise BadInput("train-ctrl needs at least one render-demos log")
@@ -104,7 +104,7 @@ def translate_stage(ctx: StageContext, cfg: TranslateConfig) -> dict:
     (std_msgs/String on /translation/table, also printed). Log times: the translation clock
     of `cbtools.ctrl.translate`."""
     from cbtools.ctrl import translate as TR
-    from cbtools.pose.model_log import read_model
+    from cbtools.model_log import read_model
 
     if len(ctx.inputs) != 3:
         raise BadInput(f"translate takes a model log, a videos log and a scenes log, got "

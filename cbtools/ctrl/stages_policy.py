@@ -94,7 +94,7 @@ def train_policy_stage(ctx: StageContext, cfg: TrainPolicyConfig) -> dict:
 
     from cbtools.ctrl import env as E
     from cbtools.ctrl import policy as P
-    from cbtools.pose.model_log import read_model, write_model
+    from cbtools.model_log import read_model, write_model
 
     if len(ctx.inputs) != 3:
         raise BadInput(f"train-policy takes a CTRL model log, a videos log and a scenes log, got "
@@ -260,7 +260,7 @@ def run_ctrl_stage(ctx: StageContext, cfg: RunCtrlConfig) -> dict:
     from cbtools.lfd import sim_names as SN
     from cbtools.lfd.stages_sim import _SUMMARY_FIELDS, pose_msg
     from cbtools.pose.messages import rgb_message
-    from cbtools.pose.model_log import read_model
+    from cbtools.model_log import read_model
 
     if len(ctx.inputs) != 2:
         raise BadInput(f"run-ctrl takes a policy log and a scenes log, got {len(ctx.inputs)} inputs")

@@ -163,7 +163,7 @@ class Job:
 
 def load(model, videos_path: Path, scenes_path: Path) -> Job:
     """Read and check the inputs (BadInput, one sentence): ``model`` a
-    `cbtools.pose.model_log.ModelLog` of kind ctrl; the scenes and videos of the model's image
+    `cbtools.model_log.ModelLog` of kind ctrl; the scenes and videos of the model's image
     size and views; at least one scene and one video."""
     from cbtools.ctrl.videos import read_scenes, read_videos
 

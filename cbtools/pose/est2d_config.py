@@ -2,7 +2,7 @@
 
 Field name = CLI flag = pipeline key; the string under a field is its help. The network sizes
 come from ``--preset`` (cbtools.pose.nets.PRESETS); ``--stacks`` and ``--width`` override the
-preset's for tests and small fixtures, within cbtools.pose.model_log.ARCH_LIMITS.
+preset's for tests and small fixtures, within cbtools.model_log.ARCH_LIMITS.
 """
 
 from __future__ import annotations

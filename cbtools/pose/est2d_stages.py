@@ -18,7 +18,7 @@ def train_2d_stage(ctx: StageContext, cfg: Train2DConfig) -> dict:
     evaluation only) as sensor_msgs/JointState (name: the metric, position: its value) at
     log time epoch x 1 s."""
     from cbtools.pose import est2d
-    from cbtools.pose.model_log import write_model
+    from cbtools.model_log import write_model
 
     if not ctx.inputs:
         raise BadInput("train-2d needs at least one annotated log")
@@ -45,7 +45,7 @@ def infer_2d_stage(ctx: StageContext, cfg: Infer2DConfig) -> dict:
     scaled and shifted by the training split's median relation). is_validation and run are
     copied from the annotation where there is one."""
     from cbtools.pose import est2d
-    from cbtools.pose.model_log import read_model
+    from cbtools.model_log import read_model
 
     if len(ctx.inputs) != 2:
         raise BadInput(f"infer-2d takes a model log and an image log, got {len(ctx.inputs)} inputs")

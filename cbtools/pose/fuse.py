@@ -174,7 +174,7 @@ def fused_score(vision_score: np.ndarray, imu: np.ndarray, xyz: np.ndarray) -> n
 
 def model_inputs(paths: list[Path]) -> list[Path]:
     """The inputs that are model logs (a cbtools.model record)."""
-    from cbtools.pose.model_log import MODEL_RECORD
+    from cbtools.model_log import MODEL_RECORD
 
     out = []
     for p in paths:

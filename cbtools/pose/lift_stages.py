@@ -34,7 +34,7 @@ def _train(ctx: StageContext, cfg, fusion: bool) -> dict:
     from cbtools.pose import constants as C
     from cbtools.pose import fuse as F
     from cbtools.pose import lift as L
-    from cbtools.pose.model_log import write_model
+    from cbtools.model_log import write_model
 
     who = ctx.spec.name
     topics = [C.TOPIC_KEYPOINTS_2D, C.TOPIC_KEYPOINTS_3D, C.TOPIC_POSE_2D] + ([C.TOPIC_POSE_IMU] if fusion else [])
@@ -97,7 +97,7 @@ def _model(ctx, kind: str, who: str):
     """The net and normalisation of the model log ctx.inputs[0], and its extra."""
     from cbtools.pose import lift as L
     from cbtools.pose.estimates import K
-    from cbtools.pose.model_log import read_model
+    from cbtools.model_log import read_model
 
     model = read_model(ctx.inputs[0], kind, who)
     skip = kind == "fusion" and model.extra.get("imu_skip") is True

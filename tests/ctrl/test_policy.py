@@ -50,7 +50,7 @@ def test_policy_net_round_trips_through_a_model_log(tmp_path, arch):
 
     from cbtools.ctrl.policy import PolicyNet
     from cbtools.log import LogWriter
-    from cbtools.pose.model_log import read_model, write_model
+    from cbtools.model_log import read_model, write_model
 
     torch.manual_seed(0)
     net = PolicyNet(n_obs=13, n_act=5, width=16, layers=2, **arch)
@@ -77,7 +77,7 @@ def _policy_log(path, size: int, n_obs: int, extra: dict | None = None, heads: i
 
     from cbtools.ctrl.policy import PolicyNet
     from cbtools.log import LogWriter
-    from cbtools.pose.model_log import write_model
+    from cbtools.model_log import write_model
 
     torch.manual_seed(0)
     net = PolicyNet(n_obs=n_obs, n_act=5, width=8, layers=1, heads=heads)
@@ -148,7 +148,7 @@ def test_train_policy_stage_writes_a_policy_run_ctrl_reads(tmp_path, scenes16, r
     from cbtools.ctrl import names as N
     from cbtools.ctrl.model import CtrlNet
     from cbtools.log import LogReader, LogWriter
-    from cbtools.pose.model_log import read_model, write_model
+    from cbtools.model_log import read_model, write_model
     from cbtools.stage import run_stage
 
     torch.manual_seed(0)

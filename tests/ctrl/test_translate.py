@@ -162,7 +162,7 @@ def tiny_logs(tmp_path_factory):
 @needs_data
 def test_train_ctrl_log(tiny_logs):
     from cbtools.log import LogReader
-    from cbtools.pose.model_log import read_model
+    from cbtools.model_log import read_model
 
     m = read_model(tiny_logs / "ctrl.mcap", "ctrl", "test")
     assert m.arch["size"] == SIZE and m.extra["size"] == SIZE and m.extra["iterations"] == 4
@@ -238,7 +238,7 @@ def _model(size=SIZE, views=("iso", "bottom")):
     from pathlib import Path
 
     from cbtools.ctrl.model import CtrlNet
-    from cbtools.pose.model_log import ModelLog
+    from cbtools.model_log import ModelLog
 
     torch.manual_seed(0)
     net = CtrlNet(size)

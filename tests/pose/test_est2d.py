@@ -17,7 +17,7 @@ from cbtools.pose import crops, est2d
 from cbtools.pose import messages as M
 from cbtools.pose.est2d_config import PRESET_NAMES
 from cbtools.pose.estimates import read_keypoints
-from cbtools.pose.model_log import read_model, write_model
+from cbtools.model_log import read_model, write_model
 from cbtools.pose.nets import PRESETS, LiftingNet
 from cbtools.stage import run_stage
 

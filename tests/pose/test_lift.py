@@ -172,7 +172,7 @@ def test_infer3d_missing_keypoints(annotated, lifted, tmp_path):
 
 
 def test_train3d_is_deterministic(annotated, tmp_path):
-    from cbtools.pose.model_log import read_model
+    from cbtools.model_log import read_model
     from cbtools.stage import run_stage
 
     params = {**SMALL_NET, "epochs": 5}
@@ -271,7 +271,7 @@ def test_pipeline_keys_for_fuse_dnn_take_the_model_first(annotated, tmp_path):
 # ------------------------------------------------------------------ bad input (real CLI)
 
 def _pose2d_model(path: Path) -> Path:
-    from cbtools.pose.model_log import write_model
+    from cbtools.model_log import write_model
     from cbtools.pose.nets import StackedHourglass
 
     arch = {"n_stacks": 1, "width": 8, "n_joints": 4, "depth": 1}
@@ -288,7 +288,7 @@ def _no_weights(path: Path) -> Path:
 
 
 def _other_arch(path: Path) -> Path:
-    from cbtools.pose.model_log import write_model
+    from cbtools.model_log import write_model
     from cbtools.pose.nets import LiftingNet
 
     arch = {"n_in": 8, "n_out": 12, "width": 8}

@@ -1,4 +1,4 @@
-"""Model logs: a trained pose network as an MCAP log (issue 12).
+"""Model logs: a trained network (pose, CTRL) as an MCAP log (issues 12, 13).
 
 A model log is an ordinary cbtools log (its training metrics are time series in it) that also
 holds the network:
@@ -31,8 +31,9 @@ WEIGHTS_MEDIA_TYPE = "application/x-pytorch"
 MODEL_RECORD = "cbtools.model"
 KINDS = {"pose2d": "StackedHourglass", "pose3d": "LiftingNet", "fusion": "LiftingNet",
          "ctrl": "CtrlNet", "ctrl_policy": "PolicyNet"}
-"""Model kind -> the class it builds (in the module of MODULES, default `cbtools.pose.nets`)."""
-MODULES = {"ctrl": "cbtools.ctrl.model", "ctrl_policy": "cbtools.ctrl.policy"}
+"""Model kind -> the class it builds, found in the module of MODULES (imported only to load)."""
+MODULES = {"pose2d": "cbtools.pose.nets", "pose3d": "cbtools.pose.nets", "fusion": "cbtools.pose.nets",
+           "ctrl": "cbtools.ctrl.model", "ctrl_policy": "cbtools.ctrl.policy"}
 MADE_BY = {"pose2d": "train-2d", "pose3d": "train-3d", "fusion": "train-fusion", "ctrl": "train-ctrl",
            "ctrl_policy": "train-policy"}
 ARCH_LIMITS = {
@@ -61,7 +62,7 @@ class ModelLog:
         """The network with the weights loaded (eval mode). BadInput if they do not fit."""
         import importlib
 
-        module = importlib.import_module(MODULES.get(self.kind, "cbtools.pose.nets"))
+        module = importlib.import_module(MODULES[self.kind])
         net = getattr(module, KINDS[self.kind])(**self.arch)
         own = net.state_dict()
         missing = sorted(set(own) - set(self.state_dict))

@@ -11,7 +11,7 @@ import torch
 
 from cbtools.errors import BadInput
 from cbtools.log import LogWriter
-from cbtools.pose import model_log as M
+from cbtools import model_log as M
 from cbtools.pose.nets import LiftingNet
 
 torch.set_num_threads(1)
