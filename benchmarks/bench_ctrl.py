@@ -18,14 +18,14 @@ import numpy as np
 
 
 def _scenes(n: int):
-    from cbtools.ctrl.scene import phase_scenes
+    from cbtools.ctrl.videos.scene import phase_scenes
 
     return phase_scenes(1, n, np.random.default_rng(0))
 
 
 def render_rate(frames: int, view: str = "iso") -> float:
     """Frames/s of Renderer.render at 48 px along a tile path under one target cell."""
-    from cbtools.ctrl.render import Renderer
+    from cbtools.ctrl.videos.render import Renderer
     from cbtools.sim import ceiling as C
 
     z = np.linspace(1.6, C.GRID_Z, frames)
@@ -42,7 +42,7 @@ def train_rate(iterations: int, batch: int = 32, threads: int = 1) -> float:
     """Adam iterations/s of CtrlNet on (source, context, target) triples at 48 px."""
     import torch
 
-    from cbtools.ctrl.model import CtrlNet, losses
+    from cbtools.ctrl.translation.model import CtrlNet, losses
 
     torch.set_num_threads(threads)
     torch.manual_seed(0)
@@ -63,15 +63,15 @@ def env_rate(steps: int, rendering: bool) -> float:
     translated reward (a 48 px frame rendered and encoded every second step)."""
     import torch
 
-    from cbtools.ctrl import env as E
+    from cbtools.ctrl.policy import env as E
 
     torch.set_num_threads(1)
     scenes = _scenes(3)
     reward = None
     if rendering:
-        from cbtools.ctrl.model import CtrlNet
-        from cbtools.ctrl.render import Renderer
-        from cbtools.ctrl.reward import TranslatedReward
+        from cbtools.ctrl.translation.model import CtrlNet
+        from cbtools.ctrl.videos.render import Renderer
+        from cbtools.ctrl.policy.reward import TranslatedReward
 
         net = CtrlNet(48).eval()
         ctx = [(np.zeros((25, 100), np.float32), np.zeros((25, 3, 48, 48), np.float32))] * len(scenes)
@@ -91,9 +91,9 @@ def env_rate(steps: int, rendering: bool) -> float:
 
 def trpo_rate(steps: int) -> float:
     """TRPO (sb3-contrib) steps/s on the oracle reward, updates included."""
-    from cbtools.ctrl import env as E
-    from cbtools.ctrl import policy as P
-    from cbtools.ctrl.config import TrainPolicyConfig
+    from cbtools.ctrl.policy import env as E
+    from cbtools.ctrl.policy import policy as P
+    from cbtools.ctrl.policy.config import TrainPolicyConfig
 
     env = E.TileEnv(_scenes(3))
     _, stats = P.train(env, TrainPolicyConfig(reward="oracle", timesteps=steps, n_steps=min(1024, steps)), seed=0)

@@ -32,10 +32,10 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
 
-    from cbtools.lfd.align import align_demos, rdp_mask
-    from cbtools.lfd.collect import collect_demos
-    from cbtools.lfd.gc import build_gc
-    from cbtools.lfd.reproduce import reproduce, sample_section_point
+    from cbtools.lfd.align.align import align_demos, rdp_mask
+    from cbtools.lfd.demos.expert import collect_demos
+    from cbtools.lfd.gc.gc import build_gc
+    from cbtools.lfd.reproduce.reproduce import reproduce, sample_section_point
 
     demos = collect_demos(seed=0)
     raw = [d.poses for d in demos]
@@ -69,8 +69,10 @@ def main() -> None:
     t_pkg = time.perf_counter() - t0
     print(f"RDP on {len(one)} points: cbtools {t_mine * 1e3:.1f} ms, rdp package iter {t_pkg * 1e3:.0f} ms")
 
-    import cbtools.lfd.stages_algo  # noqa: F401  (registers the stages)
-    from cbtools.lfd.gc_msg import POSE_TYPE, pose_msg
+    import cbtools.lfd.align.stages  # noqa: F401  (registers the stages)
+    import cbtools.lfd.gc.stages  # noqa: F401
+    import cbtools.lfd.reproduce.stages  # noqa: F401
+    from cbtools.lfd.gc.logio import POSE_TYPE, pose_msg
     from cbtools.log import LogWriter
     from cbtools.stage import run_stage
 

@@ -19,11 +19,12 @@ def main() -> None:
 
     import torch
 
-    from cbtools.lfd import collect, evaluate as E, ik
+    from cbtools.lfd.demos import expert
+    from cbtools.lfd.execution import evaluate as E, ik
     from cbtools.sim import ceiling as C
 
     t = time.perf_counter()
-    demos = collect.collect_demos(seed=0)
+    demos = expert.collect_demos(seed=0)
     print(f"collect-demos: 12 demonstrations ({sum(len(d.t_ns) for d in demos)} samples) "
           f"in {time.perf_counter() - t:.2f} s")
 

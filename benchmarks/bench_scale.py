@@ -48,10 +48,10 @@ class PeakRSS:
 # -- the two workloads ------------------------------------------------------------------------
 def lfd_workload(starts: int):
     """Phase 1 only: 3 GCs x `starts` units, each a GCO, GCO1 and GC trial (IK + pybullet)."""
-    from cbtools.lfd import collect
-    from cbtools.lfd import experiment as X
+    from cbtools.lfd.demos import expert
+    from cbtools.lfd.experiment import experiment as X
 
-    demos = [d.poses for d in collect.collect_demos(seed=0)]
+    demos = [d.poses for d in expert.collect_demos(seed=0)]
     cfg = X.ExperimentConfig(starts=starts, new_starts=0, new_targets=0, variants=False, refine=False)
     gcs = X.build_gcs(demos, cfg)
     work = X.units(gcs, cfg, seed=0)
@@ -68,7 +68,7 @@ def lfd_workload(starts: int):
 
 def collect_workload(frames: int, size: int, triggers: int):
     """The rendering shards of collect-excavator: one camera run (`triggers` frames) per shard."""
-    from cbtools.pose.collect import plan_collection, render_runs
+    from cbtools.pose.collect.collect import plan_collection, render_runs
     from cbtools.sim.camera import Pinhole
     from cbtools.sim.excavator import CAMERA_MODES, make_rig
 

@@ -6,8 +6,8 @@ holds the network:
 * attachment ``weights.pt``: ``torch.save`` of the network's ``state_dict``, read back only
   with ``torch.load(weights_only=True)`` (tensors and plain containers; a pickle that would
   build any other object is refused, so a crafted model log cannot run code);
-* metadata record ``cbtools.model``: ``kind`` (``pose2d`` for a `nets.StackedHourglass`,
-  ``pose3d`` / ``fusion`` for a `nets.LiftingNet`), ``arch`` (the constructor's keyword
+* metadata record ``cbtools.model``: ``kind`` (``pose2d`` for a `hourglass.net.StackedHourglass`,
+  ``pose3d`` / ``fusion`` for a `lifting.net.LiftingNet`), ``arch`` (the constructor's keyword
   arguments, JSON) and ``extra`` (JSON: the training split's normalisation, keypoint names,
   crop and heatmap sizes: whatever inference needs to reproduce the training inputs).
 
@@ -32,8 +32,9 @@ MODEL_RECORD = "cbtools.model"
 KINDS = {"pose2d": "StackedHourglass", "pose3d": "LiftingNet", "fusion": "LiftingNet",
          "ctrl": "CtrlNet", "ctrl_policy": "PolicyNet"}
 """Model kind -> the class it builds, found in the module of MODULES (imported only to load)."""
-MODULES = {"pose2d": "cbtools.pose.nets", "pose3d": "cbtools.pose.nets", "fusion": "cbtools.pose.nets",
-           "ctrl": "cbtools.ctrl.model", "ctrl_policy": "cbtools.ctrl.policy"}
+MODULES = {"pose2d": "cbtools.pose.hourglass.net", "pose3d": "cbtools.pose.lifting.net",
+           "fusion": "cbtools.pose.lifting.net",
+           "ctrl": "cbtools.ctrl.translation.model", "ctrl_policy": "cbtools.ctrl.policy.policy"}
 MADE_BY = {"pose2d": "train-2d", "pose3d": "train-3d", "fusion": "train-fusion", "ctrl": "train-ctrl",
            "ctrl_policy": "train-policy"}
 ARCH_LIMITS = {

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 from cbtools.errors import BadInput
-from cbtools.log.reader import check_mcap_file
+from cbtools.log.chunks import check_mcap_file
 from cbtools.log.writer import LogWriter, Provenance, rfc3339_now
 from cbtools.params import check_config, check_params, secret_fields
 from cbtools.pipeline.executors import placement

@@ -64,7 +64,7 @@ def learning_curves(run: Path, out: Path) -> None:
 def frames(run: Path, out: Path) -> None:
     from PIL import Image
 
-    from cbtools.ctrl.videos import read_scenes, read_videos
+    from cbtools.ctrl.videos.logio import read_scenes, read_videos
     from cbtools.log import LogReader
     from cbtools.pose.messages import decode_image
 

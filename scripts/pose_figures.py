@@ -37,14 +37,14 @@ AXES = "xyz"
 
 def load(path: Path) -> dict:
     if path.suffix == ".mcap":
-        from cbtools.pose.score import read_result
+        from cbtools.pose.scoring.logio import read_result
 
         return read_result(path)
     return json.loads(path.read_text())
 
 
 def _phases(ax, n: int) -> None:
-    from cbtools.pose.occlude import protocol
+    from cbtools.pose.occlude.occlude import protocol
 
     imu, img = protocol(n)
     for mask, colour, label in ((imu & ~img, "tab:orange", "IMU missing"),

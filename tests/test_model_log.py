@@ -12,7 +12,7 @@ import torch
 from cbtools.errors import BadInput
 from cbtools.log import LogWriter
 from cbtools import model_log as M
-from cbtools.pose.nets import LiftingNet
+from cbtools.pose.lifting.net import LiftingNet
 
 torch.set_num_threads(1)
 ARCH = {"n_in": 8, "n_out": 12, "width": 16, "blocks": 1}

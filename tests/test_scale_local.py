@@ -59,10 +59,11 @@ def test_a_nested_fan_out_runs_inline():
 
 
 def test_placement_is_neither_provenance_nor_cache_key(tmp_path):
-    from cbtools.lfd.config import EvaluateStageConfig, ExperimentStageConfig
+    from cbtools.lfd.execution.config import EvaluateStageConfig
+    from cbtools.lfd.experiment.config import ExperimentStageConfig
     from cbtools.pipeline.runner import cache_key
     from cbtools.pipeline.spec import StageEntry
-    from cbtools.pose.config import CollectConfig
+    from cbtools.pose.collect.config import CollectConfig
     from cbtools.stage import config_dict
 
     for cls in (EvaluateStageConfig, ExperimentStageConfig, CollectConfig):

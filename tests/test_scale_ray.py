@@ -177,7 +177,7 @@ def test_two_node_cluster_survives_a_killed_worker(tmp_path):
 def test_a_shard_that_raises_names_it_and_leaves_no_output(tmp_path, monkeypatch, capsys):
     from cbtools.cli import main
     from cbtools.log.atomic import partials
-    from cbtools.pose import collect
+    from cbtools.pose.collect import collect
 
     real = collect._render_run
 
@@ -216,7 +216,7 @@ def test_ctrl_c_cancels_the_shards_and_leaves_no_partial(tmp_path, monkeypatch):
 def _ctrl_c_case(tmp_path, monkeypatch, _thread):
 
     from cbtools.log.atomic import partials
-    from cbtools.pose import collect
+    from cbtools.pose.collect import collect
 
     real = collect._render_run
 

@@ -2,7 +2,9 @@
 and the limits that bound a stage's work before it starts.
 
 Config dataclasses call `number(...)` from ``__post_init__``; it raises ValueError naming the
-field and the allowed range in one sentence (the stage runner turns it into BadInput).
+field and the allowed range in one sentence (the stage runner turns it into BadInput). The
+checks several methods' configs and stages share are here too: `text`, `vector`,
+`parse_cells`, `robot`, `start_point`, `min_success`, and `scene` (the cell a target names).
 `checked_poses` validates (N, 7) poses read from a log and normalises their quaternions.
 
 Limits (named here, stated in every refusal):
@@ -25,12 +27,14 @@ Limits (named here, stated in every refusal):
 from __future__ import annotations
 
 import math
+import re
 from numbers import Integral, Real
 
 import numpy as np
 
 from cbtools.errors import BadInput
 from cbtools.params import range_text
+from cbtools.sim import ceiling as C
 
 MAX_WAYPOINTS = 50_000
 MAX_START_FACTOR = 10.0
@@ -94,3 +98,73 @@ def checked_poses(poses: np.ndarray, times: np.ndarray | None, source: str,
                        f"expected a quaternion that can be normalised (norm >= {MIN_QUAT_NORM:g})")
     a[:, 3:] /= norms[:, None]
     return a
+
+
+def text(name: str, value) -> None:
+    if not isinstance(value, str) or not value:
+        raise ValueError(f"{name} must be a non-empty string, got {value!r}")
+
+
+def vector(value, n: int, name: str):
+    if value is None:
+        return None
+    if isinstance(value, str):
+        from cbtools.cli_util import parse_vector
+        return parse_vector(value, n, f"--{name.replace('_', '-')}")
+    v = tuple(float(x) for x in value)
+    if len(v) != n or not np.isfinite(v).all():
+        raise BadInput(f"--{name.replace('_', '-')}: expected {n} finite numbers, got {list(value)}")
+    return v
+
+
+def parse_cells(text: str, flag: str = "--targets") -> tuple[tuple[int, int], ...]:
+    """'2,-1;2,0' -> ((2, -1), (2, 0))."""
+    cells = []
+    for part in [p for p in re.split(r"[;\s]+", text.strip()) if p]:
+        try:
+            ix, iy = (int(v) for v in part.split(","))
+        except ValueError:
+            raise BadInput(f"{flag} '{text}': expected cells as IX,IY separated by ';'") from None
+        cells.append((ix, iy))
+    if not cells:
+        raise BadInput(f"{flag} '{text}': no cell given")
+    for c in cells:
+        try:
+            C.CellSpec(target=c)
+        except ValueError as exc:
+            raise BadInput(f"{flag} '{text}': {exc}") from None
+    return tuple(cells)
+
+
+def robot(name) -> None:
+    from cbtools.sim.robots import urdf_path
+
+    if not isinstance(name, str):
+        raise ValueError(f"robot must be a string, got {name!r}")
+    urdf_path(name)   # BadInput naming the known robots
+
+
+def start_point(text: str, flag: str = "--start"):
+    """X,Y,Z (m, world) parsed, finite, and within reach of the largest robot at the origin."""
+    from cbtools.cli_util import parse_vector
+
+    v = np.array(parse_vector(text, 3, flag))
+    if not np.isfinite(v).all():
+        raise BadInput(f"{flag} '{text}': expected 3 finite numbers")
+    robot, reach = C.max_tile_reach()
+    if np.linalg.norm(v) > reach:
+        raise BadInput(f"{flag} '{text}' is {np.linalg.norm(v):.4g} m from the robot base at the world "
+                       f"origin; the farthest any robot ({robot}) carries the tile is {reach:.3g} m")
+    return v
+
+
+def min_success(v) -> None:
+    number("min_success", v, hi=100, unit="%", why="< 0: no check")
+
+
+def scene(target, ducts: bool, cell: str = "simple") -> C.CellSpec:
+    """The scene of a trial or a demonstration: target cell, the site's ducts or none, cell model."""
+    try:
+        return C.site(target, cell) if ducts else C.CellSpec(target=tuple(target), webs=cell == "realistic")
+    except ValueError as exc:
+        raise BadInput(f"--target: {exc}") from None

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
 import numpy as np
 
-from cbtools.log.cdr import Message
+from cbtools.log.message import Message
 from cbtools.log.reader import LogReader
 
 # Provenance keys that differ between runs of the same stage on the same inputs.
@@ -38,12 +39,36 @@ def _diff(a, b, path: str, tol: float, out: list[str]) -> None:
         for i, (x, y) in enumerate(zip(a, b)):
             _diff(x, y, f"{path}[{i}]", tol, out)
         return
+    if isinstance(a, dict) and isinstance(b, dict):
+        if sorted(a) != sorted(b):
+            out.append(f"{path}: keys {sorted(a)} != {sorted(b)}")
+            return
+        for key in sorted(a):
+            _diff(a[key], b[key], f"{path}.{key}", tol, out)
+        return
     if isinstance(a, float) or isinstance(b, float):
         if not (math.isclose(a, b, rel_tol=0, abs_tol=tol) or (math.isnan(a) and math.isnan(b))):
             out.append(f"{path}: {a!r} != {b!r} (tolerance {tol})")
         return
     if a != b:
         out.append(f"{path}: {a!r} != {b!r}")
+
+
+def _diff_attachment(a, b, tol: float, out: list[str]) -> None:
+    """Bytes must match, except JSON, which is compared as data (floats within `tol`): the
+    last digit a float prints with may change with the numpy build, the numbers do not."""
+    if a.media_type != b.media_type:
+        out.append(f"attachment {a.name}: media type {a.media_type} != {b.media_type}")
+    elif a.data != b.data:
+        if a.media_type != "application/json":
+            out.append(f"attachment {a.name} differs")
+            return
+        try:
+            ja, jb = json.loads(a.data), json.loads(b.data)
+        except ValueError:
+            out.append(f"attachment {a.name} differs (not valid JSON)")
+            return
+        _diff(ja, jb, f"attachment {a.name}", tol, out)
 
 
 def compare_logs(actual: Path, expected: Path, tol: float = 1e-9) -> list[str]:
@@ -68,9 +93,8 @@ def compare_logs(actual: Path, expected: Path, tol: float = 1e-9) -> list[str]:
         ab = {x.name: x for x in b.attachments()}
         if sorted(aa) != sorted(ab):
             out.append(f"attachments {sorted(aa)} != {sorted(ab)}")
-        for name in set(aa) & set(ab):
-            if (aa[name].media_type, aa[name].data) != (ab[name].media_type, ab[name].data):
-                out.append(f"attachment {name} differs")
+        for name in sorted(set(aa) & set(ab)):
+            _diff_attachment(aa[name], ab[name], tol, out)
         pa, pb = a.provenance() or {}, b.provenance() or {}
         for key in sorted(set(pa) | set(pb)):
             if key in VOLATILE_PROVENANCE:

@@ -21,9 +21,11 @@ import numpy as np
 import polars as pl
 
 from cbtools.errors import BadInput
-from cbtools.log.cdr import _DTYPE, Message
+from cbtools.log.cdrgen import _DTYPE
+from cbtools.log.message import Message
+from cbtools.log.msgdef import PRIMITIVE_SIZES, quote
 from cbtools.log.reader import LogReader
-from cbtools.log.schema import PRIMITIVE_SIZES, SchemaRegistry, default_registry, quote
+from cbtools.log.schema import SchemaRegistry, default_registry
 
 _U32 = struct.Struct("<I")
 _TEMPLATE_ERRORS = (UnicodeDecodeError, struct.error, ValueError, IndexError)

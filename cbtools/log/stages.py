@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 from cbtools.errors import BadInput
 from cbtools.log.reader import LogReader
-from cbtools.log.schema import quote
+from cbtools.log.msgdef import quote
 from cbtools.stage import StageContext, stage
 
 

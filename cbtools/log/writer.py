@@ -11,9 +11,10 @@ from pathlib import Path
 from mcap.writer import CompressionType, Writer
 
 from cbtools.errors import BadInput
-from cbtools.log.atomic import AtomicFile, partial_path, partials  # noqa: F401 (re-exported)
+from cbtools.log.atomic import AtomicFile
 from cbtools.log.cdr import codec_for
-from cbtools.log.schema import SchemaRegistry, default_registry, full_name
+from cbtools.log.msgdef import full_name
+from cbtools.log.schema import SchemaRegistry, default_registry
 
 PROVENANCE_RECORD = "cbtools.stage"
 
@@ -54,6 +55,13 @@ def stamp(t_ns: int) -> dict:
     """builtin_interfaces/Time for a time in ns."""
     sec, nanosec = divmod(int(t_ns), 1_000_000_000)
     return {"sec": sec, "nanosec": nanosec}
+
+
+def to_ns(stamp_msg) -> int:
+    """builtin_interfaces/Time (object or dict) -> ns."""
+    if isinstance(stamp_msg, dict):
+        return int(stamp_msg["sec"]) * 1_000_000_000 + int(stamp_msg["nanosec"])
+    return int(stamp_msg.sec) * 1_000_000_000 + int(stamp_msg.nanosec)
 
 
 class LogWriter:

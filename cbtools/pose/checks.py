@@ -1,4 +1,5 @@
-"""Range checks of the pose configs and decoded messages: one wording for every refusal."""
+"""Range checks of the pose configs and decoded messages, and the input count of a stage:
+one wording for every refusal."""
 
 from __future__ import annotations
 
@@ -53,3 +54,10 @@ def human_bytes(n: float) -> str:
             return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.3g} {unit}"
         n /= 1024
     return f"{n:.3g} EiB"
+
+
+def one_input(ctx, what: str):
+    """The one input path of a stage that takes one (ctx: its StageContext); BadInput otherwise."""
+    if len(ctx.inputs) != 1:
+        raise BadInput(f"{ctx.spec.name} takes one {what}, got {len(ctx.inputs)}")
+    return ctx.inputs[0]

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cbtools.lfd import sim_names as N
+from cbtools.lfd import names as N
 from cbtools.view.registry import blueprint, finisher, has, panels, renderer, state
 
 OUTCOME_COLORS = {"": (40, 200, 80), "collision": (230, 40, 40), "threshold": (255, 160, 0),

@@ -24,7 +24,7 @@ def renderer(schema: str, topics: str | list[str] | None = None):
     """Register `fn(rr, entity: str, msg, log_time_ns: int)` for messages of `schema`,
     optionally only on topics matching a glob (or any of several): a standard type's
     renderer then does not make every log's messages of that type decode in Python."""
-    from cbtools.log.schema import full_name
+    from cbtools.log.msgdef import full_name
 
     patterns = [topics] if isinstance(topics, str) else list(topics or [])
 
@@ -47,7 +47,7 @@ def applies(fn: Renderer, topic: str) -> bool:
 def finisher(schema: str):
     """Register `fn(rr, entity: str)`, called once per topic of `schema` after its last
     message (to flush what a renderer batched)."""
-    from cbtools.log.schema import full_name
+    from cbtools.log.msgdef import full_name
 
     def deco(fn: Callable) -> Callable:
         _FINISHERS.setdefault(full_name(schema), []).append(fn)

@@ -1,5 +1,5 @@
-"""TileEnv (cbtools.ctrl.env) and the CTRL reward (cbtools.ctrl.reward): gymnasium's checker,
-seeded resets, contact, and the reward's properties (Eq 3.8-3.10)."""
+"""TileEnv (cbtools.ctrl.policy.env) and the CTRL reward (cbtools.ctrl.policy.reward):
+gymnasium's checker, seeded resets, contact, and the reward's properties (Eq 3.8-3.10)."""
 
 from __future__ import annotations
 
@@ -8,14 +8,14 @@ from itertools import pairwise
 import numpy as np
 import pytest
 
-from cbtools.ctrl import env as E
+from cbtools.ctrl.policy import env as E
 from cbtools.sim import ceiling as C
 
 
 def make_scenes(targets=C.DEMO_TARGETS, cell="realistic"):
     """One phase-1 scene per target, the tile at the expert's nominal start."""
-    from cbtools.ctrl.scene import Scene
-    from cbtools.lfd.collect import nominal_start
+    from cbtools.ctrl.videos.scene import Scene
+    from cbtools.lfd.demos.expert import nominal_start
 
     return [Scene(f"s{k}", 1, nominal_start(C.site(t, cell)), tuple(t), cell) for k, t in enumerate(targets)]
 
@@ -90,7 +90,7 @@ def test_expert_keyframes_pass_without_contact():
     the task is feasible within T - 1 steps."""
     from scipy.spatial.transform import Rotation
 
-    from cbtools.lfd.collect import keyframes_low
+    from cbtools.lfd.demos.expert import keyframes_low
 
     scenes = make_scenes()
     env = E.TileEnv(scenes)
@@ -119,7 +119,7 @@ def test_expert_keyframes_pass_without_contact():
 def small_net():
     import torch
 
-    from cbtools.ctrl.model import CtrlNet
+    from cbtools.ctrl.translation.model import CtrlNet
 
     torch.manual_seed(0)
     return CtrlNet(size=48, z=16, dropout=0.5, batch_norm=0).eval()
@@ -129,7 +129,7 @@ def small_net():
 def frames():
     """The tile at rest in cell (2, 0), shifted 10 cm, and 30 cm aside and 30 cm lower, iso view,
     48 px (a pixel of the iso view spans several cm at the grid)."""
-    from cbtools.ctrl.render import Renderer
+    from cbtools.ctrl.videos.render import Renderer
 
     rest = C.site((2, 0)).target_pose()
     poses = np.stack([rest, rest + [0.10, 0, 0, 0, 0, 0, 0], rest + [0.3, 0, -0.3, 0, 0, 0, 0]])
@@ -140,8 +140,8 @@ def frames():
 def test_reward_identical_observation_is_the_maximum(small_net, frames):
     import torch
 
-    from cbtools.ctrl.model import to_tensor
-    from cbtools.ctrl.reward import reward_value
+    from cbtools.ctrl.translation.model import to_tensor
+    from cbtools.ctrl.policy.reward import reward_value
 
     with torch.no_grad():
         feat = small_net.encode(to_tensor(frames[:1]))[0]
@@ -153,8 +153,8 @@ def test_reward_identical_observation_is_the_maximum(small_net, frames):
 def test_reward_orders_a_nearer_frame_above_a_farther_one(small_net, frames):
     import torch
 
-    from cbtools.ctrl.model import to_tensor
-    from cbtools.ctrl.reward import reward_value
+    from cbtools.ctrl.translation.model import to_tensor
+    from cbtools.ctrl.policy.reward import reward_value
 
     with torch.no_grad():
         feat = small_net.encode(to_tensor(frames[:1]))[0]
@@ -168,9 +168,9 @@ def test_reward_orders_a_nearer_frame_above_a_farther_one(small_net, frames):
 def test_translated_reward_schedule_and_weights(small_net, frames):
     import torch
 
-    from cbtools.ctrl.model import to_tensor
-    from cbtools.ctrl.render import Renderer
-    from cbtools.ctrl.reward import TranslatedReward, reward_value
+    from cbtools.ctrl.translation.model import to_tensor
+    from cbtools.ctrl.videos.render import Renderer
+    from cbtools.ctrl.policy.reward import TranslatedReward, reward_value
 
     t = 5
     with torch.no_grad():

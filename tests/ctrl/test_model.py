@@ -1,5 +1,5 @@
-"""The context translation model (cbtools.ctrl.model): layer shapes, the three losses against a
-numpy hand computation, a real overfitting test, and translated_context."""
+"""The context translation model (cbtools.ctrl.translation.model): layer shapes, the three
+losses against a numpy hand computation, a real overfitting test, and translated_context."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from cbtools.ctrl.config import TrainCtrlConfig
-from cbtools.ctrl.model import (
+from cbtools.ctrl.translation.config import TrainCtrlConfig
+from cbtools.ctrl.translation.model import (
     CtrlNet,
     losses,
     sample_triples,

@@ -1,4 +1,4 @@
-"""The CTRL policy (cbtools.ctrl.policy): TRPO learns on the oracle reward, the PolicyNet
+"""The CTRL policy (cbtools.ctrl.policy.policy): TRPO learns on the oracle reward, the PolicyNet
 round-trips through a model log, and the train-policy / run-ctrl stages."""
 
 from __future__ import annotations
@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 from test_env import make_scenes
 
-from cbtools.ctrl import env as E
-from cbtools.ctrl.config import TrainPolicyConfig
+from cbtools.ctrl.policy import env as E
+from cbtools.ctrl.policy.config import TrainPolicyConfig
 from cbtools.sim import ceiling as C
 
 
 def test_trpo_learns_on_the_oracle_reward():
     """A real learning test: the mean episode return of the last TRPO updates is clearly above
     that of the first (the random policy)."""
-    from cbtools.ctrl.policy import train
+    from cbtools.ctrl.policy.policy import train
 
     env = E.TileEnv(make_scenes(C.DEMO_TARGETS[1:2]))
     cfg = TrainPolicyConfig(reward="oracle", timesteps=3072, n_steps=512)
@@ -30,7 +30,7 @@ def test_trpo_learns_on_the_oracle_reward():
 
 
 def test_training_is_deterministic_for_a_seed():
-    from cbtools.ctrl.policy import train
+    from cbtools.ctrl.policy.policy import train
 
     cfg = TrainPolicyConfig(reward="oracle", timesteps=256, n_steps=128)
     out = []
@@ -48,7 +48,7 @@ def test_training_is_deterministic_for_a_seed():
 def test_policy_net_round_trips_through_a_model_log(tmp_path, arch):
     import torch
 
-    from cbtools.ctrl.policy import PolicyNet
+    from cbtools.ctrl.policy.policy import PolicyNet
     from cbtools.log import LogWriter
     from cbtools.model_log import read_model, write_model
 
@@ -75,7 +75,7 @@ def _policy_log(path, size: int, n_obs: int, extra: dict | None = None, heads: i
     """A tiny untrained conditioned policy (oracle context: the target cell) as train-policy writes it."""
     import torch
 
-    from cbtools.ctrl.policy import PolicyNet
+    from cbtools.ctrl.policy.policy import PolicyNet
     from cbtools.log import LogWriter
     from cbtools.model_log import write_model
 
@@ -98,6 +98,7 @@ def scenes16(tmp_path_factory):
 
 def test_run_ctrl_end_to_end_writes_trials(tmp_path, scenes16):
     from cbtools.ctrl import names as N
+    from cbtools.lfd import names as LN
     from cbtools.log import LogReader
     from cbtools.stage import run_stage
 
@@ -107,7 +108,7 @@ def test_run_ctrl_end_to_end_writes_trials(tmp_path, scenes16):
     figures = run_stage("run-ctrl", [pol, scenes16], out, {})
     assert figures["ctrl_trials"] == 2
     with LogReader(out) as r:
-        results = [m.msg for m in r.messages(N.TRIAL_TOPIC[1])]
+        results = [m.msg for m in r.messages(LN.TRIAL_TOPIC.format(method=LN.CTRL_METHOD[1]))]
         assert [m.method for m in results] == ["ctrl", "ctrl"]
         assert all(m.failure_reason in ("collision", "arm_collision", "threshold", "unreachable", "")
                    for m in results)
@@ -146,7 +147,7 @@ def test_train_policy_stage_writes_a_policy_run_ctrl_reads(tmp_path, scenes16, r
     import torch
 
     from cbtools.ctrl import names as N
-    from cbtools.ctrl.model import CtrlNet
+    from cbtools.ctrl.translation.model import CtrlNet
     from cbtools.log import LogReader, LogWriter
     from cbtools.model_log import read_model, write_model
     from cbtools.stage import run_stage

@@ -1,4 +1,4 @@
-"""The CTRL renderer (cbtools.ctrl.render): determinism, what the fixed views show, where the
+"""The CTRL renderer (cbtools.ctrl.videos.render): determinism, what the fixed views show, where the
 tile appears, and read_tile's accuracy on the renderer's own frames."""
 
 from __future__ import annotations
@@ -8,9 +8,9 @@ import itertools
 import numpy as np
 import pytest
 
-from cbtools.ctrl import render as R
-from cbtools.ctrl.scene import PHASE2_BOX, TRAIN_CELLS, phase_scenes, random_scenes
-from cbtools.lfd.experiment import phase2_starts
+from cbtools.ctrl.videos import render as R
+from cbtools.ctrl.videos.scene import PHASE2_BOX, TRAIN_CELLS, phase_scenes, random_scenes
+from cbtools.lfd.experiment.experiment import phase2_starts
 from cbtools.sim import ceiling as C
 
 SIZE = 48

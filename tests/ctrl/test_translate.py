@@ -1,5 +1,6 @@
-"""cbtools translate (cbtools.ctrl.translate, stages_model): Table 3.3's text and counts, the
-read-back wiring with an oracle translation, the written topics, end to end and bad input."""
+"""cbtools translate (cbtools.ctrl.translation: translate, stages): Table 3.3's text and counts
+(cbtools.lfd.experiment.tables), the read-back wiring with an oracle translation, the written
+topics, end to end and bad input."""
 
 from __future__ import annotations
 
@@ -11,8 +12,10 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from cbtools.ctrl import names as N
-from cbtools.ctrl import translate as TR
-from cbtools.ctrl.config import TranslateConfig
+from cbtools.ctrl.translation import translate as TR
+from cbtools.ctrl.translation.config import TranslateConfig
+from cbtools.lfd import names as LN
+from cbtools.lfd.experiment import tables as T
 from cbtools.sim.ceiling import MODULE
 
 SIZE = 24
@@ -28,11 +31,11 @@ def test_table3_counts_and_layout():
     rs = ([result("iso", True)] * 3 + [result("iso", False, dx=0.1)] * 2
           + [result("bottom", True)] + [result("bottom", False, dx=0.5)] * 3
           + [result("iso", False, source="demo0")] * 4)          # singly: not counted
-    c = TR.table3_counts(rs)
+    c = T.table3_counts(rs)
     assert c == {"iso": (3, 2), "bottom": (1, 3), "overall": (4, 5)}
-    cell = TR.table3_counts(rs, cell_level=True)
+    cell = T.table3_counts(rs, cell_level=True)
     assert cell == {"iso": (5, 0), "bottom": (1, 3), "overall": (6, 3)}
-    text = TR.format_table3(rs)
+    text = T.format_table3(rs)
     lines = text.splitlines()
     assert lines[0].startswith("Table 3.3") and "30 cm^2" in lines[0]
     rows = {ln.split("  ")[0]: ln for ln in lines[3:6]}
@@ -48,7 +51,7 @@ def test_table3_counts_and_layout():
 def test_in_cell_nan_tile():
     r = result("iso", False)
     r["tile"] = {"x": float("nan"), "y": float("nan"), "z": float("nan")}
-    assert not TR.in_cell(r)
+    assert not T.in_cell(r)
 
 
 class FakeWriter:
@@ -60,7 +63,7 @@ class FakeWriter:
 
 
 def _rest_frames(renderer, target, view, cell="realistic", frames=3, shift=(0.0, 0.0)):
-    from cbtools.ctrl.render import scene_cell
+    from cbtools.ctrl.videos.render import scene_cell
 
     pose = scene_cell(target, cell).target_pose().copy()
     pose[0] += shift[0]
@@ -75,8 +78,8 @@ def test_oracle_translation_succeeds_and_topics(monkeypatch):
     """With translated_context replaced by an oracle (the renderer's frames of the tile set
     down in the scene's target), every 'mean' translation succeeds; one set down a whole module
     off fails; the topics, counts and clocks are the documented ones."""
-    from cbtools.ctrl import model as M
-    from cbtools.ctrl.render import Renderer
+    from cbtools.ctrl.translation import model as M
+    from cbtools.ctrl.videos.render import Renderer
 
     r = Renderer(SIZE)
     scenes, oracle = [], {}
@@ -107,9 +110,9 @@ def test_oracle_translation_succeeds_and_topics(monkeypatch):
     job = TR.Job(net=None, size=SIZE, views=("iso", "bottom"), scenes=scenes, videos=videos, frames=3)
     w = FakeWriter()
     out = TR.translate(job, w, TranslateConfig(singly=1))
-    res = [m for t, s, m, _ in w.msgs if t == N.TRANSLATION_TOPIC]
+    res = [m for t, s, m, _ in w.msgs if t == LN.TRANSLATION_TOPIC]
     assert len(res) == 2 * 2 * 2
-    assert all(s == N.TRANSLATION_TYPE for t, s, _, _ in w.msgs if t == N.TRANSLATION_TOPIC)
+    assert all(s == LN.TRANSLATION_TYPE for t, s, _, _ in w.msgs if t == LN.TRANSLATION_TOPIC)
     mean = [m for m in res if m["source"] == "mean"]
     assert all(m["success"] for m in mean), [(m["scene"], m["view"], m["non_overlap_cm2"]) for m in mean]
     single = [m for m in res if m["source"] == "d0"]
@@ -132,10 +135,10 @@ def test_oracle_translation_succeeds_and_topics(monkeypatch):
 def _have_data_stages() -> bool:
     import importlib.util
 
-    return importlib.util.find_spec("cbtools.ctrl.videos") is not None
+    return importlib.util.find_spec("cbtools.ctrl.videos.logio") is not None
 
 
-needs_data = pytest.mark.skipif(not _have_data_stages(), reason="cbtools.ctrl.videos not built yet")
+needs_data = pytest.mark.skipif(not _have_data_stages(), reason="cbtools.ctrl.videos.logio not built yet")
 
 
 @pytest.fixture(scope="module")
@@ -188,7 +191,7 @@ def test_translate_end_to_end(tiny_logs, tmp_path):
     assert r.returncode == 0, r.stderr
     assert "Table 3.3" in r.stdout and "Iso view" in r.stdout
     with LogReader(out) as lr:
-        res = [m.msg for m in lr.messages(N.TRANSLATION_TOPIC)]
+        res = [m.msg for m in lr.messages(LN.TRANSLATION_TOPIC)]
         topics = set(lr.topics())
         table = [m.msg.data for m in lr.messages(TR.TABLE_TOPIC)]
     assert len(res) == 2 * 2 * 2                      # scenes x views x (mean + 1 singly)
@@ -228,16 +231,16 @@ def _fake_inputs(monkeypatch, scenes, videos):
     import sys
     import types
 
-    mod = types.ModuleType("cbtools.ctrl.videos")
+    mod = types.ModuleType("cbtools.ctrl.videos.logio")
     mod.read_scenes = lambda path: scenes
     mod.read_videos = lambda path: videos
-    monkeypatch.setitem(sys.modules, "cbtools.ctrl.videos", mod)
+    monkeypatch.setitem(sys.modules, "cbtools.ctrl.videos.logio", mod)
 
 
 def _model(size=SIZE, views=("iso", "bottom")):
     from pathlib import Path
 
-    from cbtools.ctrl.model import CtrlNet
+    from cbtools.ctrl.translation.model import CtrlNet
     from cbtools.model_log import ModelLog
 
     torch.manual_seed(0)
@@ -287,7 +290,7 @@ def test_real_network_translation(monkeypatch):
     assert job.views == ("iso", "bottom") and job.frames == 3 and not job.net.training
     w = FakeWriter()
     out = TR.translate(job, w, TranslateConfig(singly=2))
-    res = [m for t, _, m, _ in w.msgs if t == N.TRANSLATION_TOPIC]
+    res = [m for t, _, m, _ in w.msgs if t == LN.TRANSLATION_TOPIC]
     assert len(res) == (2 + 1) * 3                          # s0: iso, bottom; s1: iso only
     imgs = [m for t, s, m, _ in w.msgs if s == N.IMAGE_TYPE]
     assert len(imgs) == 3 * 3 * 3

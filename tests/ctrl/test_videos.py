@@ -1,4 +1,4 @@
-"""CTRL videos and scenes (cbtools.ctrl.videos, scene, stages_data): frame sampling, the
+"""CTRL videos and scenes (cbtools.ctrl.videos: videos, logio, scene, stages): frame sampling, the
 render-demos and make-scenes logs, and their bad input."""
 
 from __future__ import annotations
@@ -8,14 +8,9 @@ import pytest
 from cbtest import assert_clean_failure, run_cli
 
 from cbtools.ctrl import names as N
-from cbtools.ctrl.scene import TRAIN_CELLS, Scene, phase_scenes, random_scenes
-from cbtools.ctrl.videos import (
-    read_scenes,
-    read_videos,
-    sample_video,
-    video_times,
-    write_video,
-)
+from cbtools.ctrl.videos.logio import read_scenes, read_videos, write_video
+from cbtools.ctrl.videos.scene import TRAIN_CELLS, Scene, phase_scenes, random_scenes
+from cbtools.ctrl.videos.videos import sample_video, video_times
 from cbtools.errors import BadInput
 from cbtools.log import LogWriter
 from cbtools.sim import ceiling as C
@@ -24,8 +19,8 @@ from cbtools.sim import ceiling as C
 def _demo_log(path, targets=((2, 0),), seed=0):
     """A small demonstration log as collect-demos writes it (/demos/<name>/ee_pose PoseStamped),
     from the tile-only expert with few samples (fast)."""
-    from cbtools.lfd.collect import ExpertStyle, expert_demo
-    from cbtools.lfd.stages_sim import pose_msg
+    from cbtools.lfd.demos.expert import ExpertStyle, expert_demo
+    from cbtools.lfd.demos.logio import pose_msg
 
     rng = np.random.default_rng(seed)
     t0, demos = 0, []
@@ -132,7 +127,7 @@ def test_videos_without_scene_messages(tmp_path):
     with LogWriter(path) as w:
         write_video(w, "a", scene, np.array([0, 10]), frames, ("iso",), 16, "test")
         # a second video whose info message is missing
-        from cbtools.ctrl.videos import image_msg
+        from cbtools.ctrl.videos.logio import image_msg
 
         w.write(N.VIDEO_TOPIC.format(demo="b", view="iso"), N.IMAGE_TYPE,
                 image_msg(frames["iso"][0], 100, "iso"), log_time_ns=100)
@@ -180,7 +175,7 @@ def _videos_only(tmp_path):
 
 
 def test_expert_videos_deterministic():
-    from cbtools.ctrl.videos import expert_videos
+    from cbtools.ctrl.videos.videos import expert_videos
 
     a = expert_videos(2, np.random.default_rng(5), "realistic")
     b = expert_videos(2, np.random.default_rng(5), "realistic")

@@ -80,7 +80,7 @@ def write_demos_log(path, demos, frame_id: str = "world", rate_hz: float = 50.0)
     (fixtures/align/input.mcap was written by ``write_demos_log(path, insertion_demos(3,
     n_raw=(140, 180, 220)))``.)
     """
-    from cbtools.lfd.gc_msg import POSE_TYPE, pose_msg
+    from cbtools.lfd.gc.logio import POSE_TYPE, pose_msg
     from cbtools.log import LogWriter
 
     t0 = 0

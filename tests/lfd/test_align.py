@@ -1,4 +1,4 @@
-"""RDP, resampling and DTW alignment (cbtools.lfd.align) against rdp, dtaidistance and
+"""RDP, resampling and DTW alignment (cbtools.lfd.align.align) against rdp, dtaidistance and
 demos with a known common phase."""
 
 import numpy as np
@@ -7,7 +7,7 @@ import rdp
 from dtaidistance import dtw_ndim
 
 from cbtools.lfd import quat as Q
-from cbtools.lfd.align import (align_demos, cap_keys, rdp_mask, rdp_tree, resample_keep_keys,
+from cbtools.lfd.align.align import (align_demos, cap_keys, rdp_mask, rdp_tree, resample_keep_keys,
                                validate_demo, warp_onto)
 from lfd_synth import insertion_demos
 

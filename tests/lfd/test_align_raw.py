@@ -31,8 +31,8 @@ from scipy.spatial.transform import Rotation
 
 from cbtest import run_cli
 from cbtools.lfd import quat as Q
-from cbtools.lfd.align import align_demos
-from cbtools.lfd.gc_msg import POSE_TYPE, pose_msg
+from cbtools.lfd.align.align import align_demos
+from cbtools.lfd.gc.logio import POSE_TYPE, pose_msg
 from cbtools.log import LogReader, LogWriter, read_frame
 
 NOISE = 0.001  # m, per axis

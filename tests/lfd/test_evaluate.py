@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from cbtools.lfd import collect, evaluate as E, ik
+from cbtools.lfd.demos import expert
+from cbtools.lfd.execution import evaluate as E, ik
 from cbtools.sim import ceiling as C
 
 
@@ -15,7 +16,7 @@ def solver():
 @pytest.fixture(scope="module")
 def expert_q(solver):
     cell = C.site((2, 0))
-    d = collect.expert_demo(cell, None, np.random.default_rng(11))
+    d = expert.expert_demo(cell, None, np.random.default_rng(11))
     poses = d.poses[np.linspace(0, len(d.poses) - 1, 600).round().astype(int)]
     res = solver.solve(C.tool_from_tile(poses))
     assert res.reachable.all()
@@ -57,9 +58,9 @@ def test_a_misplaced_tile_fails_the_threshold(solver, expert_q):
 
 def test_a_duct_in_the_way_is_a_collision(solver):
     cell = C.site((3, 1))                              # duct_3_2 beside it
-    start = collect.nominal_start(cell)
-    key, names = collect.keyframes(cell, start, 0, 55.0, collect.SIDES[0][1])
-    poses = collect._dense_path(key, 80)
+    start = expert.nominal_start(cell)
+    key, names = expert.keyframes(cell, start, 0, 55.0, expert.SIDES[0][1])
+    poses = expert._dense_path(key, 80)
     res = solver.solve(C.tool_from_tile(poses))
     (r,) = E.evaluate_trials([E.Trial("gcot", 0, cell, res.q, res.reachable)])
     assert r.failure_reason == "collision" and r.collided_with == "duct_3_2"

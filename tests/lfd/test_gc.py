@@ -6,8 +6,8 @@ from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 
 from cbtools.lfd import quat as Q
-from cbtools.lfd.gc import build_gc, insertion_index
-from cbtools.lfd.gc_sections import periodic_spline, section_curves
+from cbtools.lfd.gc.gc import build_gc, insertion_index
+from cbtools.lfd.gc.sections import periodic_spline, section_curves
 from lfd_synth import arc_demos, tube_demos
 
 
@@ -171,7 +171,7 @@ def test_bad_input():
 def test_hull_orders_match_scipy_convex_hull():
     from scipy.spatial import ConvexHull
 
-    from cbtools.lfd.gc_sections import hull_orders
+    from cbtools.lfd.gc.sections import hull_orders
 
     rng = np.random.default_rng(7)
     for m in (3, 4, 6, 12):

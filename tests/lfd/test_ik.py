@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from cbtools.lfd import collect, ik
+from cbtools.lfd.demos import expert
+from cbtools.lfd.execution import ik
 from cbtools.sim import ceiling as C
 from cbtools.sim import robots
 
@@ -35,7 +36,7 @@ def test_fk_matches_pybullet(solver):
 
 
 def test_ik_of_a_demonstration_reaches_every_waypoint_within_limits(solver):
-    d = collect.expert_demo(C.site((2, 0)), None, np.random.default_rng(2))
+    d = expert.expert_demo(C.site((2, 0)), None, np.random.default_rng(2))
     idx = np.linspace(0, len(d.poses) - 1, 1500).round().astype(int)
     tool = C.tool_from_tile(d.poses[idx])
     res = solver.solve(tool)
@@ -50,7 +51,7 @@ def test_ik_of_a_demonstration_reaches_every_waypoint_within_limits(solver):
 
 
 def test_batched_trajectories_equal_one_by_one(solver):
-    d = collect.expert_demo(C.site((2, 1)), None, np.random.default_rng(4))
+    d = expert.expert_demo(C.site((2, 1)), None, np.random.default_rng(4))
     idx = np.linspace(0, len(d.poses) - 1, 200).round().astype(int)
     a = C.tool_from_tile(d.poses[idx])
     b = a.copy()
@@ -62,7 +63,7 @@ def test_batched_trajectories_equal_one_by_one(solver):
 
 
 def test_unreachable_waypoints_are_reported_not_hidden(solver):
-    d = collect.expert_demo(C.site((2, 0)), None, np.random.default_rng(2))
+    d = expert.expert_demo(C.site((2, 0)), None, np.random.default_rng(2))
     tool = C.tool_from_tile(d.poses[np.linspace(0, len(d.poses) - 1, 100).round().astype(int)])
     tool[60:, 0] += 2.0                                     # the end moves 2 m out of reach
     res = solver.solve(tool)

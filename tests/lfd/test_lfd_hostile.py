@@ -13,7 +13,7 @@ from cbtest import FIXTURES, run_cli
 from cbtest import assert_clean_failure as clean_failure
 from cbtools.errors import BadInput
 from cbtools.lfd import checks as K
-from cbtools.lfd.gc_msg import GC_TYPE, POSE_TYPE, pose_msg
+from cbtools.lfd.gc.logio import GC_TYPE, POSE_TYPE, pose_msg
 from cbtools.log import LogReader, LogWriter, stamp
 from cbtools.stage import get_stage, make_config, run_stage
 from lfd_synth import insertion_demos, write_demos_log
@@ -95,7 +95,7 @@ def test_evaluate_refuses_bad_joints(tmp_path, case):
 
 
 def test_evaluate_core_never_scores_nan_joints_a_success():
-    from cbtools.lfd import evaluate as E
+    from cbtools.lfd.execution import evaluate as E
     from cbtools.sim import ceiling as C
 
     _, q = joints_rows()
@@ -166,7 +166,7 @@ GC_CASES = {
 
 @pytest.mark.parametrize("case", sorted(GC_CASES))
 def test_gc_message_is_checked_where_it_is_decoded(tmp_path, case):
-    from cbtools.lfd.stages_algo import read_gc
+    from cbtools.lfd.gc.logio import read_gc
 
     mutate, needle = GC_CASES[case]
     path = gc_log(tmp_path / "gc.mcap", mutate)
@@ -202,7 +202,7 @@ def test_refine_refuses_a_bad_gc(tmp_path):
 
 
 def test_non_unit_gc_quaternions_are_normalised(tmp_path):
-    from cbtools.lfd.stages_algo import read_gc
+    from cbtools.lfd.gc.logio import read_gc
 
     def scale(d):
         for key in ("frames", "mean_orientations", "critical_orientations"):
@@ -218,7 +218,7 @@ def test_non_unit_gc_quaternions_are_normalised(tmp_path):
 # ------------------------------------------------------------------------------ 3 ik quaternions
 def _traj(n=12):
     from cbtools.log import read_frame
-    from cbtools.lfd.stages_algo import POSE_COLS
+    from cbtools.lfd.demos.logio import POSE_COLS
 
     df = read_frame(FIXTURES / "ik" / "input.mcap", "/trajectory/ee_pose")
     return df.select(POSE_COLS).to_numpy()[:n].copy()
@@ -332,17 +332,17 @@ def test_config_fields_are_range_checked(stage, params, needle):
 
 
 @pytest.mark.parametrize("cls,kw,needle", [
-    ("evaluate.EvalConfig", {"settle_s": 1e9}, "settle_s must be"),
-    ("evaluate.EvalConfig", {"max_step": 1e-12}, "max_step must be"),
-    ("evaluate.EvalConfig", {"contact_tol": -1.0}, "contact_tol must be"),
-    ("ik.IKConfig", {"damping": float("nan")}, "damping must be"),
-    ("ik.IKConfig", {"iters": 0}, "iters must be"),
-    ("gc.GCParams", {"tangent_window": 0}, "tangent_window must be"),
+    ("execution.evaluate.EvalConfig", {"settle_s": 1e9}, "settle_s must be"),
+    ("execution.evaluate.EvalConfig", {"max_step": 1e-12}, "max_step must be"),
+    ("execution.evaluate.EvalConfig", {"contact_tol": -1.0}, "contact_tol must be"),
+    ("execution.ik.IKConfig", {"damping": float("nan")}, "damping must be"),
+    ("execution.ik.IKConfig", {"iters": 0}, "iters must be"),
+    ("gc.gc.GCParams", {"tangent_window": 0}, "tangent_window must be"),
 ])
 def test_core_configs_are_range_checked(cls, kw, needle):
     import importlib
 
-    mod, name = cls.split(".")
+    mod, _, name = cls.rpartition(".")
     with pytest.raises(ValueError, match=needle):
         getattr(importlib.import_module(f"cbtools.lfd.{mod}"), name)(**kw)
 
@@ -366,8 +366,8 @@ def test_reproduce_refuses_a_start_no_robot_reaches(tmp_path, args, needle):
 
 
 def test_reproduce_start_limit_is_capped_by_robot_reach():
-    from cbtools.lfd.reproduce import start_limit
-    from cbtools.lfd.stages_algo import read_gc
+    from cbtools.lfd.reproduce.reproduce import start_limit
+    from cbtools.lfd.gc.logio import read_gc
     from cbtools.sim.ceiling import max_tile_reach
 
     gc, _ = read_gc(GC_LOG)
@@ -380,8 +380,8 @@ def test_reproduce_start_limit_is_capped_by_robot_reach():
 
 
 def test_reproduce_waypoints_are_bounded(monkeypatch):
-    from cbtools.lfd.reproduce import reproduce_detail
-    from cbtools.lfd.stages_algo import read_gc
+    from cbtools.lfd.reproduce.reproduce import reproduce_detail
+    from cbtools.lfd.gc.logio import read_gc
 
     gc, _ = read_gc(GC_LOG)
     p0 = gc.directrix[0] - 0.5 * gc.frames[0][:, 2] + [0.4, 0.0, 0.0]   # off the first plane: case 3
@@ -397,7 +397,7 @@ def test_collect_demos_count_is_bounded(tmp_path):
 
 
 def test_experiment_trials_are_bounded_before_any_work():
-    from cbtools.lfd import experiment as X
+    from cbtools.lfd.experiment import experiment as X
 
     demos = [np.array([[0, 0, 1.0, 0, 0, 0, 1], [1.2, 0.6 * iy, 2.2, 0, 0, 0, 1]]) for iy in (-1, 0, 1)]
     cfg = X.ExperimentConfig(starts=1000, new_starts=1000, new_targets=10)
@@ -480,7 +480,7 @@ def test_evaluate_trials_are_bounded(tmp_path, monkeypatch):
 
 def test_evaluate_refuses_a_trial_too_long_to_check(tmp_path, monkeypatch):
     """The interpolated replay is sized before it is allocated (MAX_REPLAY_POSES)."""
-    from cbtools.lfd import evaluate as E
+    from cbtools.lfd.execution import evaluate as E
     from cbtools.sim import ceiling as C
 
     _, q = joints_rows()

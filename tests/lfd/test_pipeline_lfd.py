@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cbtools.lfd import sim_names as N
+from cbtools.lfd import names as N
 from cbtools.log import LogReader, read_frame
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -146,7 +146,7 @@ def test_cli_bad_inputs(tmp_path):
 def test_experiment_refuses_mixed_frames_and_too_few_demos(tmp_path):
     from conftest import run_cli
 
-    from cbtools.lfd.stages_sim import pose_msg
+    from cbtools.lfd.demos.logio import pose_msg
     from cbtools.log import LogWriter
 
     pose = np.array([1.2, 0.0, 2.2, 0, 0, 0, 1.0])

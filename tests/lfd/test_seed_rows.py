@@ -5,11 +5,11 @@ realistic cell (webs, arm_collision)."""
 import numpy as np
 import pytest
 
-from cbtools.lfd import evaluate as E
-from cbtools.lfd import experiment as X
-from cbtools.lfd.gc import build_gc
-from cbtools.lfd.refine import refine
-from cbtools.lfd.reproduce import reproduce
+from cbtools.lfd.execution import evaluate as E
+from cbtools.lfd.experiment import experiment as X, tables as T
+from cbtools.lfd.gc.gc import build_gc
+from cbtools.lfd.reproduce.refine import refine
+from cbtools.lfd.reproduce.reproduce import reproduce
 from cbtools.sim import ceiling as C
 from lfd_synth import tube_demos
 
@@ -36,7 +36,7 @@ def test_summary_counts_every_failure_category_by_hand():
 def test_table_shows_seed_rows_with_paper_counts_and_extra_rows_labelled():
     rs = {"gcot": [_result("gcot", "")] * 82 + [_result("gcot", "collision")] * 18,
           "gcot_refined": [_result("gcot_refined", "", True)] * 3}
-    text = X.format_table({m: E.summarize(v) for m, v in rs.items()}, "realistic")
+    text = T.format_table({m: E.summarize(v) for m, v in rs.items()}, "realistic")
     row = next(line for line in text.splitlines() if line.startswith("GCOT "))
     # ours 82 / 18 = 82.0%, the paper's 82 / 100 = 82.0%, failures 18 collisions
     assert row.split()[1:4] == ["82", "18", "82.0%"] and "82/100" in row and "18/0/0/0, 0" in row
@@ -90,7 +90,7 @@ def test_refined_gc_still_contains_the_old_demos_and_eq_3_20_units():
 
 
 def test_position_only_ik_leaves_the_orientation_to_the_solver():
-    from cbtools.lfd.ik import IKConfig, IKSolver
+    from cbtools.lfd.execution.ik import IKConfig, IKSolver
 
     s = IKSolver(IKConfig())
     t = np.linspace(0, 1, 120)

@@ -5,13 +5,13 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from cbtools.errors import BadInput
-from cbtools.lfd import collect
+from cbtools.lfd.demos import expert
 from cbtools.sim import ceiling as C
 
 
 @pytest.fixture(scope="module")
 def demos():
-    return collect.collect_demos(seed=0)
+    return expert.collect_demos(seed=0)
 
 
 def test_twelve_demos_with_human_variability(demos):
@@ -45,12 +45,12 @@ def test_idle_pauses_are_recorded(demos):
 
 def test_tremor_is_a_few_mm_and_one_to_two_degrees():
     cell = C.site((2, 0))
-    style = collect.ExpertStyle()
+    style = expert.ExpertStyle()
     rng = np.random.default_rng(3)
-    key, names = collect.keyframes(cell, collect.nominal_start(cell), 0, 55.0, 45.0)
-    quiet = collect.ExpertStyle(pos_noise_m=0.0, rot_noise_deg=0.0)
-    t0, clean = collect.sample_motion(key, names, np.random.default_rng(3), quiet)
-    t1, noisy = collect.sample_motion(key, names, rng, style)
+    key, names = expert.keyframes(cell, expert.nominal_start(cell), 0, 55.0, 45.0)
+    quiet = expert.ExpertStyle(pos_noise_m=0.0, rot_noise_deg=0.0)
+    t0, clean = expert.sample_motion(key, names, np.random.default_rng(3), quiet)
+    t1, noisy = expert.sample_motion(key, names, rng, style)
     np.testing.assert_array_equal(t0, t1)                # same draws for the timeline
     dp = np.linalg.norm(noisy[:, :3] - clean[:, :3], axis=1) * 1000
     da = (Rotation.from_quat(noisy[:, 3:]) * Rotation.from_quat(clean[:, 3:]).inv()).magnitude()
@@ -62,7 +62,7 @@ def test_tremor_is_a_few_mm_and_one_to_two_degrees():
 def test_demos_are_collision_free_and_end_in_their_cell(demos):
     for d in demos:
         cell = C.site(d.target)
-        assert not collect.collides(cell, d.poses, margin=0.0)
+        assert not expert.collides(cell, d.poses, margin=0.0)
         rest = d.poses[-1]
         assert np.linalg.norm(rest[:2] - cell.target_center()[:2]) < 0.003
         assert 0 < rest[2] - cell.target_center()[2] < 0.004
@@ -72,9 +72,9 @@ def test_demos_are_collision_free_and_end_in_their_cell(demos):
 
 
 def test_seeded_and_deterministic():
-    a = collect.collect_demos(targets=((2, 0),), per_target=2, seed=5)
-    b = collect.collect_demos(targets=((2, 0),), per_target=2, seed=5)
-    c = collect.collect_demos(targets=((2, 0),), per_target=2, seed=6)
+    a = expert.collect_demos(targets=((2, 0),), per_target=2, seed=5)
+    b = expert.collect_demos(targets=((2, 0),), per_target=2, seed=5)
+    c = expert.collect_demos(targets=((2, 0),), per_target=2, seed=6)
     for x, y in zip(a, b):
         np.testing.assert_array_equal(x.poses, y.poses)
         np.testing.assert_array_equal(x.t_ns, y.t_ns)
@@ -84,40 +84,40 @@ def test_seeded_and_deterministic():
 @pytest.mark.parametrize("target", [(3, 1), (2, 2), (1, 2)])
 def test_expert_goes_round_a_duct(target):
     cell = C.site(target)
-    start = collect.nominal_start(cell)
-    key0, _ = collect.keyframes(cell, start, 0, 55.0, collect.SIDES[0][1])
-    assert collect.collides(cell, collect._dense_path(key0))    # the demonstrated way hits the duct
-    d = collect.expert_demo(cell, start, np.random.default_rng(0))
-    assert d.side == 1 and not collect.collides(cell, d.poses, margin=0.0)
+    start = expert.nominal_start(cell)
+    key0, _ = expert.keyframes(cell, start, 0, 55.0, expert.SIDES[0][1])
+    assert expert.collides(cell, expert._dense_path(key0))    # the demonstrated way hits the duct
+    d = expert.expert_demo(cell, start, np.random.default_rng(0))
+    assert d.side == 1 and not expert.collides(cell, d.poses, margin=0.0)
 
 
 def test_blocked_cell_is_bad_input():
     cell = C.CellSpec(target=(2, 0), obstacles=(C.duct_over(2, 0, bottom=0.12),))
     with pytest.raises(BadInput, match=r"cell \(2, 0\).*duct_2_0"):
-        collect.expert_demo(cell, None, np.random.default_rng(0), max_tries=3)
+        expert.expert_demo(cell, None, np.random.default_rng(0), max_tries=3)
 
 
 def test_realistic_cell_insertion_is_wrist_friendly():
     # the steep in-plane insertion of the simple cell carries the gripper / wrist into the
     # grid once every link is checked; the low insertion clears tile and arm (docs/lfd.md)
     cell = C.site((2, 0), "realistic")
-    start = collect.nominal_start(cell)
-    steep, _ = collect.keyframes(cell, start, 0, 55.0, 45.0)
-    hit = collect.arm_hits(cell, collect._dense_path(steep))
+    start = expert.nominal_start(cell)
+    steep, _ = expert.keyframes(cell, start, 0, 55.0, 45.0)
+    hit = expert.arm_hits(cell, expert._dense_path(steep))
     assert hit.startswith(("link_", "gripper-"))
-    low, names = collect.keyframes_low(cell, start, 0, 22.0, 45.0)
-    path = collect._dense_path(low)
-    assert "lift" in names and not collect.collides(cell, path) and collect.arm_hits(cell, path) == ""
+    low, names = expert.keyframes_low(cell, start, 0, 22.0, 45.0)
+    path = expert._dense_path(low)
+    assert "lift" in names and not expert.collides(cell, path) and expert.arm_hits(cell, path) == ""
 
 
 def test_realistic_demos_are_executable_by_the_arm():
     cell = C.site((2, 1), "realistic")
     rng = np.random.default_rng(1)
-    style = collect.ExpertStyle(rot_drift_deg=C.ROT_DRIFT_DEG["realistic"])
+    style = expert.ExpertStyle(rot_drift_deg=C.ROT_DRIFT_DEG["realistic"])
     for k in range(2):
-        d = collect.expert_demo(cell, collect.nominal_start(cell) + rng.normal(0, 0.04, 3), rng, style)
-        assert not collect.collides(cell, d.poses, margin=0.0)
-        assert collect.arm_hits(cell, d.poses, step_m=0.002) == ""
+        d = expert.expert_demo(cell, expert.nominal_start(cell) + rng.normal(0, 0.04, 3), rng, style)
+        assert not expert.collides(cell, d.poses, margin=0.0)
+        assert expert.arm_hits(cell, d.poses, step_m=0.002) == ""
         tilt = np.degrees(np.arccos(np.clip(Rotation.from_quat(d.poses[:, 3:]).as_matrix()[:, 2, 2], -1, 1)))
         assert 18 < tilt.max() < 30                      # the low insertion, not the steep one
         assert np.linalg.norm(d.poses[-1, :2] - cell.target_center()[:2]) < 0.003

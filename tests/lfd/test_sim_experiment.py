@@ -3,13 +3,14 @@
 import numpy as np
 import pytest
 
-from cbtools.lfd import collect, experiment as X
+from cbtools.lfd.demos import expert
+from cbtools.lfd.experiment import experiment as X, tables as T
 from cbtools.sim import ceiling as C
 
 
 @pytest.fixture(scope="module")
 def demos():
-    return [d.poses for d in collect.collect_demos(seed=0)]
+    return [d.poses for d in expert.collect_demos(seed=0)]
 
 
 def test_units_follow_the_protocol(demos):
@@ -48,7 +49,7 @@ def test_same_results_on_one_and_two_workers(demos):
 def test_table_layout():
     s = {"trials": 150, "successes": 147, "success_rate": 0.98, "collisions": 3, "arm_collisions": 0,
          "threshold": 0, "unreachable": 0, "refined": 0}
-    t = X.format_table({"gco": s, "gcot": {**s, "trials": 100, "successes": 95, "success_rate": 0.95,
+    t = T.format_table({"gco": s, "gcot": {**s, "trials": 100, "successes": 95, "success_rate": 0.95,
                                            "collisions": 5, "refined": 30}})
     lines = t.splitlines()
     assert lines[0].startswith("Table 3.4") and "Success Rate" in lines[1]

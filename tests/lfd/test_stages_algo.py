@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from cbtools.errors import BadInput
-from cbtools.lfd.gc_msg import POSE_TYPE, pose_msg
-from cbtools.lfd.stages_algo import POSE_COLS
+from cbtools.lfd.demos.logio import POSE_COLS
+from cbtools.lfd.gc.logio import POSE_TYPE, pose_msg
 from cbtools.log import LogReader, LogWriter, read_frame
 from cbtools.stage import run_stage
 from lfd_synth import insertion_demos, write_demos_log
@@ -38,7 +38,7 @@ def test_align_output_topics_and_common_times(chain):
 
 
 def test_gc_message_round_trip(chain):
-    from cbtools.lfd.stages_algo import read_gc
+    from cbtools.lfd.gc.logio import read_gc
 
     gc, info = read_gc(chain / "gc.mcap")
     assert gc.n == 120 and gc.demos.shape == (3, 120, 7) and info["frame_id"] == "world"
@@ -46,8 +46,8 @@ def test_gc_message_round_trip(chain):
     assert np.allclose(np.linalg.det(gc.frames), 1.0)
     assert gc.insertion_index in set(gc.critical_indices.tolist())
     # The message holds the whole GC: reproducing from it equals reproducing from the core's.
-    from cbtools.lfd.gc import build_gc
-    from cbtools.lfd.reproduce import reproduce
+    from cbtools.lfd.gc.gc import build_gc
+    from cbtools.lfd.reproduce.reproduce import reproduce
 
     aligned = np.stack([read_frame(chain / "aligned.mcap", f"/aligned/d{i}/ee_pose")
                         .select(POSE_COLS).to_numpy() for i in range(3)])
@@ -136,7 +136,7 @@ def test_refine_stage_with_a_users_demonstration(chain, tmp_path):
 
 def test_refine_without_a_demo_log_asks_a_human_like_demonstrator():
     # Algorithm 4's human starts near the failed start, not on it, with its own noise (issue 11)
-    from cbtools.lfd.collect import refinement_demo
+    from cbtools.lfd.demos.expert import refinement_demo
     from cbtools.sim import ceiling as C
 
     cell = C.site((3, 1), "realistic")

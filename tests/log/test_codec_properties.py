@@ -19,13 +19,10 @@ from hypothesis import strategies as st
 from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 
 from cbtools.errors import BadInput
-from cbtools.log.cdr import Codec, Message
-from cbtools.log.schema import (
-    SEPARATOR,
-    default_registry,
-    parse_msg,
-    registry_from_definition,
-)
+from cbtools.log.cdr import Codec
+from cbtools.log.message import Message
+from cbtools.log.msgdef import parse_msg
+from cbtools.log.schema import SEPARATOR, default_registry, registry_from_definition
 
 FAST = settings(max_examples=100, deadline=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])

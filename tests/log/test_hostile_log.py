@@ -23,13 +23,8 @@ from cbtools.errors import BadInput
 from cbtools.log import LogReader, LogWriter, limits, read_frame, stamp
 from cbtools.log.cdr import Codec
 from cbtools.log.info import describe
-from cbtools.log.schema import (
-    default_registry,
-    full_name,
-    is_type_name,
-    parse_msg,
-    registry_from_definition,
-)
+from cbtools.log.msgdef import full_name, is_type_name, parse_msg
+from cbtools.log.schema import default_registry, registry_from_definition
 from cbtools.stage import run_stage
 
 STANDARD = FIXTURES / "log" / "standard.mcap"
@@ -95,11 +90,11 @@ def test_injected_code_never_runs(corpus, kind):
 
 def test_generated_source_holds_no_name_from_the_log(monkeypatch):
     """Symbols in the generated codec are counters: a type name never reaches the source."""
-    import cbtools.log.cdr as cdr
+    import cbtools.log.cdrgen as cdrgen
 
     sources: list[str] = []
-    real = cdr._Gen.ns_src
-    monkeypatch.setattr(cdr._Gen, "ns_src",
+    real = cdrgen._Gen.ns_src
+    monkeypatch.setattr(cdrgen._Gen, "ns_src",
                         lambda self, lines: (sources.append("\n".join(lines)), real(self, lines)))
     text = default_registry().definition_text("tf2_msgs/msg/TFMessage")
     Codec("tf2_msgs/msg/TFMessage", registry_from_definition("tf2_msgs/msg/TFMessage", text))

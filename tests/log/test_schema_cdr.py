@@ -6,7 +6,8 @@ from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 
 from cbtools.errors import BadInput
 from cbtools.log.cdr import Codec
-from cbtools.log.schema import SEPARATOR, default_registry, parse_msg, registry_from_definition
+from cbtools.log.msgdef import parse_msg
+from cbtools.log.schema import SEPARATOR, default_registry, registry_from_definition
 
 REG = default_registry()
 

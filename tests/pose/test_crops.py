@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from cbtools.pose import crops
-from cbtools.pose.heatmaps import decode, render
+from cbtools.pose.hourglass import crops
+from cbtools.pose.hourglass.heatmaps import decode, render
 
 torch.set_num_threads(1)
 

@@ -4,7 +4,7 @@ missing-vision paths, and fusion beating either source on a drifting IMU."""
 import numpy as np
 import pytest
 
-from cbtools.pose.ekf import fuse_ekf
+from cbtools.pose.fusion.ekf import fuse_ekf
 
 NAN3 = [np.nan] * 3
 

@@ -12,13 +12,15 @@ from cbtest import assert_clean_failure, run_cli
 from pose_logs import annotated, collected  # noqa: F401  (session fixtures)
 
 from cbtools.log import LogReader, LogWriter
-from cbtools.pose import constants as C
-from cbtools.pose import crops, est2d
-from cbtools.pose import messages as M
-from cbtools.pose.est2d_config import PRESET_NAMES
-from cbtools.pose.estimates import read_keypoints
 from cbtools.model_log import read_model, write_model
-from cbtools.pose.nets import PRESETS, LiftingNet
+from cbtools.pose import constants as C
+from cbtools.pose import messages as M
+from cbtools.pose import train_core as T
+from cbtools.pose.estimates import read_keypoints
+from cbtools.pose.hourglass import crops, data, estimator
+from cbtools.pose.hourglass.config import PRESET_NAMES
+from cbtools.pose.hourglass.net import PRESETS
+from cbtools.pose.lifting.net import LiftingNet
 from cbtools.stage import run_stage
 
 torch.set_num_threads(1)
@@ -58,14 +60,14 @@ def test_presets_are_the_nets_presets():
 
 def test_the_net_learns_eight_images(eight, overfit):
     """Heatmap loss falls and PCKb@0.5 on the training images reaches 100 %."""
-    loss = [v for _, v in scalars(overfit, est2d.TOPIC_LOSS)]
-    pck = [v for _, v in scalars(overfit, est2d.TOPIC_PCK)]
+    loss = [v for _, v in scalars(overfit, estimator.TOPIC_LOSS)]
+    pck = [v for _, v in scalars(overfit, estimator.TOPIC_PCK)]
     assert len(loss) == len(pck) == 25
-    assert [t for t, _ in scalars(overfit, est2d.TOPIC_LOSS)] == [e * est2d.EPOCH_NS for e in range(1, 26)]
+    assert [t for t, _ in scalars(overfit, estimator.TOPIC_LOSS)] == [e * estimator.EPOCH_NS for e in range(1, 26)]
     assert loss[-1] < 0.6 * loss[0], loss
     assert pck[0] < 60 and pck[-1] == 100.0, pck
     # the held-out curve exists but has no frames here
-    assert all(np.isnan(v) for _, v in scalars(overfit, est2d.TOPIC_VAL_PCK))
+    assert all(np.isnan(v) for _, v in scalars(overfit, estimator.TOPIC_VAL_PCK))
     model = read_model(overfit, "pose2d", "infer-2d")
     assert model.extra["preset"] == "cpu" and model.extra["input_px"] == 128
     assert model.arch["n_stacks"] == 1 and len(model.extra["normalization"]["mean"]) == 3
@@ -76,7 +78,7 @@ def test_the_net_learns_eight_images(eight, overfit):
         e = read_keypoints(r, C.TOPIC_POSE_2D, 2)
         truth = read_keypoints(a, C.TOPIC_KEYPOINTS_2D, 2)
     assert np.array_equal(e.t_ns, truth.t_ns)
-    assert est2d.pck(e.xy, est2d.Frames([None] * len(truth), truth.xy, truth.visibility, [])) == 100.0
+    assert estimator.pck(e.xy, data.Frames([None] * len(truth), truth.xy, truth.visibility, [])) == 100.0
 
 
 class PerfectNet(torch.nn.Module):
@@ -99,14 +101,14 @@ def test_crop_and_uncrop_land_on_the_same_pixels(rotation, scale):
     (predict: DARK, heatmap -> crop -> image) come back within 0.1 px of where they were."""
     rng = np.random.default_rng(4)
     p = PRESETS["cpu"]
-    geo = est2d.Geometry(p.input_px, p.heatmap_px, p.sigma, est2d.T.Normalization(np.zeros(3), np.ones(3)))
+    geo = estimator.Geometry(p.input_px, p.heatmap_px, p.sigma, T.Normalization(np.zeros(3), np.ones(3)))
     xy = rng.uniform([30, 20], [90, 60], size=(5, 4, 2))
     boxes = [crops.crop_box(np.r_[xy[i].min(0) - 7.3, xy[i].max(0) + 4.1], (80, 120)) for i in range(5)]
-    boxes[0] = est2d.whole_box((80, 120))
+    boxes[0] = data.whole_box((80, 120))
     ms = [crops.crop_transform(b, p.input_px, rotation, scale) for b in boxes]
     hm = np.stack([geo.target(crops.image_to_crop(xy[i], m)) for i, m in enumerate(ms)])
     x = np.zeros((5, 3, p.input_px, p.input_px), np.float32)
-    got, score, _ = est2d.predict(PerfectNet(hm), geo, x, ms, batch=2, device="cpu")
+    got, score, _ = estimator.predict(PerfectNet(hm), geo, x, ms, batch=2, device="cpu")
     # where the whole Gaussian lies in the heatmap (2 px from its edges)
     h = np.stack([crops.crop_to_heatmap(crops.image_to_crop(xy[i], m), p.input_px, p.heatmap_px)
                   for i, m in enumerate(ms)])
@@ -120,10 +122,10 @@ def test_the_second_pass_box_matches_the_training_boxes():
     """box_calibration + Estimator.box_from give back the machine box from the keypoints."""
     xy = np.array([[[10.0, 40.0], [30.0, 10.0], [50.0, 30.0], [45.0, 50.0]]] * 3)
     bbox = np.array([5.0, 5.0, 60.0, 58.0])
-    box = est2d.annotated_box(bbox, xy[0], np.full(4, 2), (64, 64), 1.25)
-    frames = est2d.Frames([None] * 3, xy, np.full((3, 4), 2, np.uint8), [box] * 3)
-    cal = est2d.box_calibration(frames)
-    est = est2d.Estimator.__new__(est2d.Estimator)
+    box = data.annotated_box(bbox, xy[0], np.full(4, 2), (64, 64), 1.25)
+    frames = data.Frames([None] * 3, xy, np.full((3, 4), 2, np.uint8), [box] * 3)
+    cal = data.box_calibration(frames)
+    est = estimator.Estimator.__new__(estimator.Estimator)
     est.ratio, est.offset = cal["ratio"], np.array(cal["offset"])
     again = est.box_from(xy[0], (64, 64))
     assert again.cx == pytest.approx(box.cx) and again.cy == pytest.approx(box.cy)
@@ -137,7 +139,7 @@ def test_same_seed_same_weights_and_estimates(annotated, collected, tmp_path):  
     a, b, c = (read_model(tmp_path / f"{n}.mcap", "pose2d", "test") for n in "abc")
     assert all(torch.equal(a.state_dict[k], b.state_dict[k]) for k in a.state_dict)
     assert not all(torch.equal(a.state_dict[k], c.state_dict[k]) for k in a.state_dict)
-    assert scalars(tmp_path / "a.mcap", est2d.TOPIC_LOSS) == scalars(tmp_path / "b.mcap", est2d.TOPIC_LOSS)
+    assert scalars(tmp_path / "a.mcap", estimator.TOPIC_LOSS) == scalars(tmp_path / "b.mcap", estimator.TOPIC_LOSS)
     for name in ("e1", "e2"):
         run_stage("infer-2d", [tmp_path / "a.mcap", collected], tmp_path / f"{name}.mcap", {"threads": 1})
     with LogReader(tmp_path / "e1.mcap") as r1, LogReader(tmp_path / "e2.mcap") as r2:
@@ -253,8 +255,8 @@ def test_an_absurd_annotated_box_falls_back_to_the_keypoints():
     vis = np.array([2, 2, 1, 0], np.uint8)
     kp_box = crops.crop_box(np.array([10.0, 10.0, 50.0, 40.0]), (64, 64), 1.25)  # vis 0 left out
     for bbox in ([0.0, 0.0, 1e300, 1e300], [np.nan] * 4, [200.0, 200.0, 210.0, 210.0]):
-        assert est2d.annotated_box(np.array(bbox), xy, vis, (64, 64), 1.25) == kp_box
-    assert est2d.annotated_box(np.full(4, np.nan), np.full((4, 2), np.nan), vis, (64, 64), 1.25) is None
+        assert data.annotated_box(np.array(bbox), xy, vis, (64, 64), 1.25) == kp_box
+    assert data.annotated_box(np.full(4, np.nan), np.full((4, 2), np.nan), vis, (64, 64), 1.25) is None
 
 
 @pytest.mark.parametrize("patch, match", [

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cbtools.pose.heatmaps import decode, render
+from cbtools.pose.hourglass.heatmaps import decode, render
 
 
 def _positions(n, size, rng, margin=3.0):

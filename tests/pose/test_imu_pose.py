@@ -9,9 +9,9 @@ from scipy.spatial.transform import Rotation
 
 from cbtools.log import LogReader, LogWriter
 from cbtools.pose import constants as C
-from cbtools.pose.annotate_log import keypoints_optical
+from cbtools.pose.annotate.logio import keypoints_optical
 from cbtools.pose.estimates import read_keypoints
-from cbtools.pose.imu_pose import (
+from cbtools.pose.imu.kinematics import (
     depends,
     imu_keypoints,
     joint_fits,

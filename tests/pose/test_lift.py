@@ -213,7 +213,7 @@ def test_ekf_stage_matches_fuse_ekf_per_run(tmp_path):
     """Hand-made vision and IMU logs over two runs: the stage is ekf.fuse_ekf on each run
     (restarted at the boundary), a low-score vision keypoint counts as missing, missing IMU
     falls back on vision, and the output keeps the frames' log times."""
-    from cbtools.pose.ekf import fuse_ekf
+    from cbtools.pose.fusion.ekf import fuse_ekf
     from cbtools.stage import run_stage
 
     rng = np.random.default_rng(0)
@@ -272,7 +272,7 @@ def test_pipeline_keys_for_fuse_dnn_take_the_model_first(annotated, tmp_path):
 
 def _pose2d_model(path: Path) -> Path:
     from cbtools.model_log import write_model
-    from cbtools.pose.nets import StackedHourglass
+    from cbtools.pose.hourglass.net import StackedHourglass
 
     arch = {"n_stacks": 1, "width": 8, "n_joints": 4, "depth": 1}
     with LogWriter(path) as w:
@@ -289,7 +289,7 @@ def _no_weights(path: Path) -> Path:
 
 def _other_arch(path: Path) -> Path:
     from cbtools.model_log import write_model
-    from cbtools.pose.nets import LiftingNet
+    from cbtools.pose.lifting.net import LiftingNet
 
     arch = {"n_in": 8, "n_out": 12, "width": 8}
     with LogWriter(path) as w:

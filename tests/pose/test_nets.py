@@ -9,11 +9,13 @@ import numpy as np
 import pytest
 import torch
 
-from cbtools.pose import crops
 from cbtools.pose import metrics as M
 from cbtools.pose import train_core as T
-from cbtools.pose.heatmaps import decode, render
-from cbtools.pose.nets import PRESETS, LiftingNet, StackedHourglass
+from cbtools.pose.hourglass import crops
+from cbtools.pose.hourglass.augment import Augmentation, augment
+from cbtools.pose.hourglass.heatmaps import decode, render
+from cbtools.pose.hourglass.net import PRESETS, StackedHourglass
+from cbtools.pose.lifting.net import LiftingNet
 
 torch.set_num_threads(1)
 
@@ -204,10 +206,10 @@ def test_augmentation_moves_image_and_keypoints_together_and_is_seeded():
     for x, y in kps.astype(int):
         img[y - 2:y + 3, x - 2:x + 3] = 200.0
     box = crops.crop_box(np.array([60.0, 40.0, 240.0, 170.0]), img.shape[:2])
-    aug = T.Augmentation(rotation_p=1.0)
+    aug = Augmentation(rotation_p=1.0)
     seen = set()
     for _ in range(5):
-        crop, kc, m = T.augment(img, kps, box, 128, rng, aug)
+        crop, kc, m = augment(img, kps, box, 128, rng, aug)
         assert crop.shape == (128, 128, 3) and crop.min() >= 0 and crop.max() <= 255
         seen.add(round(float(np.degrees(np.arctan2(m[1, 0], m[0, 0]))), 3))
         grey = crop.mean(axis=2)
@@ -217,8 +219,8 @@ def test_augmentation_moves_image_and_keypoints_together_and_is_seeded():
             assert win.max() > 100  # the dot is where its keypoint went
             assert grey[min(max(r, 0), 127), min(max(c, 0), 127)] > 0.4 * win.max()
     assert len(seen) == 5  # five different rotations
-    a = T.augment(img, kps, box, 64, np.random.default_rng(9), aug)
-    b = T.augment(img, kps, box, 64, np.random.default_rng(9), aug)
+    a = augment(img, kps, box, 64, np.random.default_rng(9), aug)
+    b = augment(img, kps, box, 64, np.random.default_rng(9), aug)
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
     with pytest.raises(ValueError, match="augmentation"):
-        T.Augmentation(scale=(1.2, 0.8))
+        Augmentation(scale=(1.2, 0.8))

@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from cbtools.log import LogReader
 from cbtools.pose import constants as C
-from cbtools.pose.annotate import visibility
+from cbtools.pose.annotate.annotate import visibility
 
 
 def _world_T(transforms, frame):
@@ -79,7 +79,7 @@ def test_visibility_rules():
 
 
 def test_truck_between_camera_and_bucket_occludes_it():
-    from cbtools.pose.annotate import annotate_frame
+    from cbtools.pose.annotate.annotate import annotate_frame
     from cbtools.sim.camera import Pinhole, link_to_optical, look_at
     from cbtools.sim.excavator import make_rig
     from cbtools.sim.excavator_scene import DEFAULT_LIGHT, Scene

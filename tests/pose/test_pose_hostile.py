@@ -281,7 +281,10 @@ def _numeric_fields(cls):
 
 
 def _configs():
-    from cbtools.pose.config import AnnotateConfig, CollectConfig, ImportConfig, OccludeConfig
+    from cbtools.pose.annotate.config import AnnotateConfig
+    from cbtools.pose.collect.config import CollectConfig
+    from cbtools.pose.imports.config import ImportConfig
+    from cbtools.pose.occlude.config import OccludeConfig
     return [CollectConfig, AnnotateConfig, OccludeConfig, ImportConfig]
 
 
@@ -306,7 +309,7 @@ def test_every_numeric_config_field_refuses_nan_inf_and_negative(cls):
 
 
 def test_imu_params_refuse_nan():
-    from cbtools.pose.imu import ImuParams
+    from cbtools.pose.collect.imu import ImuParams
     for name in ("rate_hz", "gyro_noise", "disturbance_duration", "dropout_duration", "heading_recover_tau"):
         with pytest.raises(ValueError, match=name):
             ImuParams(**{name: math.nan})
@@ -340,7 +343,7 @@ def test_stream_samples_bounded(tmp_path):
 
 def test_estimate_bounds_a_real_collection():
     """The estimate is an upper bound of what planning gives (simulated time, samples)."""
-    from cbtools.pose.collect import estimate_collection, plan_collection
+    from cbtools.pose.collect.collect import estimate_collection, plan_collection
     from cbtools.sim.camera import Pinhole
     from cbtools.sim.excavator import make_rig
     from cbtools.sim.excavator_tasks import MAX_CYCLE_S, make_cycle
@@ -547,7 +550,7 @@ def test_import_a_header_only_imu_csv_is_fine(tmp_path):
 
 def test_import_limits(tmp_path, monkeypatch):
     """Too many files / too many bytes / one file too big: refused before anything is decoded."""
-    from cbtools.pose import importer
+    from cbtools.pose.imports import importer
     from cbtools.stage import run_stage
 
     folder = _folder(tmp_path, {"a.png": _png_bytes(), "b.png": _png_bytes()})
@@ -566,7 +569,7 @@ def test_import_limits(tmp_path, monkeypatch):
 
 
 def test_import_fps_range():
-    from cbtools.pose.config import ImportConfig
+    from cbtools.pose.imports.config import ImportConfig
     for fps in (0.0, 1e-9, 1e12, math.nan):
         with pytest.raises(BadInput, match="--fps"):
             ImportConfig(fps=fps)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cbtools.pose.imu import GRAVITY, ImuParams, allan_deviation, simulate_imu, true_motion
+from cbtools.pose.collect.imu import GRAVITY, ImuParams, allan_deviation, simulate_imu, true_motion
 
 
 def _still(n, rate):

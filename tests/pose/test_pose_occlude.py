@@ -6,7 +6,7 @@ import pytest
 from cbtools.log import LogReader
 from cbtools.pose import constants as C
 from cbtools.pose.messages import decode_image
-from cbtools.pose.occlude import bucket_rect, imu_gaps, protocol, select_points
+from cbtools.pose.occlude.occlude import bucket_rect, imu_gaps, protocol, select_points
 
 
 def test_protocol_matches_the_paper():

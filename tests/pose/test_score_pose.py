@@ -13,7 +13,7 @@ from pose_logs import annotated, collected  # noqa: F401  (fixtures)
 from cbtools.log import LogReader, LogWriter, Provenance
 from cbtools.pose import constants as C
 from cbtools.pose.estimates import read_keypoints, write_estimates
-from cbtools.pose.score import TOPIC_SUMMARY, read_result, score_logs
+from cbtools.pose.scoring.logio import TOPIC_SUMMARY, read_result, score_logs
 from cbtools.pose.tftree import TfTree
 from cbtools.stage import run_stage
 
