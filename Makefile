@@ -8,7 +8,7 @@ DEMO_OUT ?= runs/ceiling_tile_lfd
 # Test workers (pytest-xdist): one per core; JOBS=0 runs in one process.
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 
-.PHONY: demo test venv bench clean screenshots
+.PHONY: demo test lint venv bench clean screenshots
 
 venv: $(STAMP)
 
@@ -25,6 +25,10 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n $(JOBS)
+
+# The rule set is pyproject.toml's [tool.ruff]; .ci/run runs this before the tests.
+lint: $(STAMP)
+	$(BIN)/ruff check cbtools tests benchmarks scripts
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_log.py

@@ -69,9 +69,9 @@ def env_rate(steps: int, rendering: bool) -> float:
     scenes = _scenes(3)
     reward = None
     if rendering:
+        from cbtools.ctrl.policy.reward import TranslatedReward
         from cbtools.ctrl.translation.model import CtrlNet
         from cbtools.ctrl.videos.render import Renderer
-        from cbtools.ctrl.policy.reward import TranslatedReward
 
         net = CtrlNet(48).eval()
         ctx = [(np.zeros((25, 100), np.float32), np.zeros((25, 3, 48, 48), np.float32))] * len(scenes)

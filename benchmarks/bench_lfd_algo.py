@@ -44,7 +44,7 @@ def main() -> None:
 
     t, res = best(lambda: align_demos(raw, epsilon=0.002, n=1500), args.repeat)
     print(f"align (RDP + resample + DTW), 12 demos -> 1500:  {t:.3f} s   (target < 1 s)")
-    t, gc12 = best(lambda: build_gc(res.aligned), args.repeat)
+    t, _gc12 = best(lambda: build_gc(res.aligned), args.repeat)
     print(f"gc, 12 aligned demos x 1500:                    {t:.3f} s   (target < 0.5 s)")
 
     cells = [align_demos([d.poses for d in demos if d.target == target], epsilon=0.002, n=1500).aligned
@@ -69,8 +69,8 @@ def main() -> None:
     t_pkg = time.perf_counter() - t0
     print(f"RDP on {len(one)} points: cbtools {t_mine * 1e3:.1f} ms, rdp package iter {t_pkg * 1e3:.0f} ms")
 
-    import cbtools.lfd.align.stages  # noqa: F401  (registers the stages)
-    import cbtools.lfd.gc.stages  # noqa: F401
+    import cbtools.lfd.align.stages
+    import cbtools.lfd.gc.stages
     import cbtools.lfd.reproduce.stages  # noqa: F401
     from cbtools.lfd.gc.logio import POSE_TYPE, pose_msg
     from cbtools.log import LogWriter

@@ -20,7 +20,8 @@ def main() -> None:
     import torch
 
     from cbtools.lfd.demos import expert
-    from cbtools.lfd.execution import evaluate as E, ik
+    from cbtools.lfd.execution import evaluate as E
+    from cbtools.lfd.execution import ik
     from cbtools.sim import ceiling as C
 
     t = time.perf_counter()

@@ -59,7 +59,7 @@ def main() -> None:
         f, _ = stage("infer-2d", [d / "m_paper.mcap", d / "small_ann.mcap"], "e_paper.mcap", {})
         infer_paper = f["frames_per_s"]
         rows.append(("infer-2d, frames/s", infer_cpu, infer_paper))
-        f_raw, t_raw = stage("infer-2d", [d / "m_cpu.mcap", d / "ann.mcap"], "e_raw.mcap",
+        f_raw, _t_raw = stage("infer-2d", [d / "m_cpu.mcap", d / "ann.mcap"], "e_raw.mcap",
                              {"crop": "two-pass"})
         rows.append(("infer-2d two-pass (raw recording), frames/s", f_raw["frames_per_s"], None))
 

@@ -122,11 +122,11 @@ def main(argv=None) -> None:
         loads.append(("collect-excavator", *collect_workload(args.frames, args.size, args.triggers)))
     rows = {name: [] for name, *_ in loads}
     # local first: the collection's local pool forks, and a process running Ray must not fork
-    for name, run, items, unit in loads:
+    for name, run, _items, _unit in loads:
         rows[name].append(measure("local, 1 process", run, 1, "local", name))
         rows[name].append(measure("local, 2 processes", run, 2, "local", name))
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    for name, run, items, unit in loads:
+    for name, run, _items, _unit in loads:
         rows[name].append(measure("ray, 2 CPUs", run, 1, "ray", name))
         rows[name].append(measure("ray, 2 CPUs, warm again", run, 1, "ray", name))
     executors.shutdown()
@@ -134,7 +134,7 @@ def main(argv=None) -> None:
     cluster.add_node(num_cpus=1)
     cluster.wait_for_nodes()
     try:
-        for name, run, items, unit in loads:
+        for name, run, _items, _unit in loads:
             rows[name].append(measure("ray, 2 nodes x 1 CPU", run, 1, "ray", name, cluster.address))
     finally:
         executors.shutdown()
@@ -143,7 +143,7 @@ def main(argv=None) -> None:
     cores = os.cpu_count()
     print(f"\nbench_scale: {cores} cores, load average {os.getloadavg()[0]:.1f} at the end "
           "(each run includes starting its workers)")
-    for name, run, items, unit in loads:
+    for name, _run, items, unit in loads:
         base = rows[name][0]
         print(f"\n{name}: {items} {unit}, {base['n']} results; {_shards(name, items, 2, args)} shards on 2 CPUs")
         print(f"  {'executor':24s} {'wall s':>8s} {unit + '/s':>12s} {'x local-1':>10s} "

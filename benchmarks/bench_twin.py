@@ -87,7 +87,8 @@ def main() -> None:
     if a.only in (None, "ads"):
         rows.append(bench("ads", seconds, "", 0, a.codec) | {"broker": "AdsTestServer"})
     print(f"\nbench_twin: {a.minutes:g} min per transport, QoS {int(a.qos1)}, codec {a.codec}")
-    hdr = f"{'transport':9s} {'server':16s} {'Hz':>6s} {'metric':22s} {'n':>7s} {'p50':>7s} {'p99':>7s} {'max':>8s} {'lost':>5s} {'bad':>4s}"
+    hdr = (f"{'transport':9s} {'server':16s} {'Hz':>6s} {'metric':22s} {'n':>7s} "
+           f"{'p50':>7s} {'p99':>7s} {'max':>8s} {'lost':>5s} {'bad':>4s}")
     print(hdr)
     print("-" * len(hdr))
     for r in rows:

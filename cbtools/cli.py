@@ -12,7 +12,6 @@ import json
 import os
 import sys
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
@@ -57,8 +56,8 @@ def export(log: Path = typer.Argument(..., help="An MCAP log."),
 
 
 @app.command()
-def view(logs: List[Path] = typer.Argument(..., help="One or more MCAP logs."),
-         save: Optional[Path] = typer.Option(None, "--save", help="Write an .rrd file "
+def view(logs: list[Path] = typer.Argument(..., help="One or more MCAP logs."),
+         save: Path | None = typer.Option(None, "--save", help="Write an .rrd file "
                                              "instead of opening a viewer (works headless)."),
          force: bool = typer.Option(False, "--force", help="Overwrite an existing --save file.")):
     """Show logs in Rerun: standard types via Rerun's MCAP loader, cbtools types by cbtools."""
@@ -78,7 +77,7 @@ def run_pipeline(pipeline: Path = typer.Argument(..., help="A pipelines/*.toml f
                  force: bool = typer.Option(False, "--force", help="Rerun every stage, "
                                             "ignoring the cache, and overwrite files in "
                                             "--out that this runner did not write."),
-                 set_: List[str] = typer.Option([], "--set", help="Override a parameter: "
+                 set_: list[str] = typer.Option([], "--set", help="Override a parameter: "
                                                 "STAGE.KEY=VALUE (TOML value)."),
                  quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output."),
                  executor: str = typer.Option("local", "--executor", help="local: the stages in "
@@ -101,12 +100,12 @@ def run_pipeline(pipeline: Path = typer.Argument(..., help="A pipelines/*.toml f
 @app.command("filter")
 def filter_cmd(log: Path = typer.Argument(..., help="An MCAP log."),
                output: Path = typer.Option(..., "-o", "--output", help="The log to write."),
-               include: List[str] = typer.Option([], "--include", "-i",
+               include: list[str] = typer.Option([], "--include", "-i",
                                                  help="Topic regex to keep (anchored)."),
-               exclude: List[str] = typer.Option([], "--exclude", "-x",
+               exclude: list[str] = typer.Option([], "--exclude", "-x",
                                                  help="Topic regex to drop (anchored)."),
-               start: Optional[str] = typer.Option(None, "--start", help="ns or RFC 3339."),
-               end: Optional[str] = typer.Option(None, "--end", help="ns or RFC 3339."),
+               start: str | None = typer.Option(None, "--start", help="ns or RFC 3339."),
+               end: str | None = typer.Option(None, "--end", help="ns or RFC 3339."),
                force: bool = typer.Option(False, "--force", help="Overwrite the output.")):
     """Copy a log keeping some topics and a time range (messages copied byte for byte)."""
     from cbtools.cli_util import invoke, parse_time_ns
@@ -117,7 +116,7 @@ def filter_cmd(log: Path = typer.Argument(..., help="An MCAP log."),
 
 
 @app.command()
-def merge(logs: List[Path] = typer.Argument(..., help="Two or more MCAP logs."),
+def merge(logs: list[Path] = typer.Argument(..., help="Two or more MCAP logs."),
           output: Path = typer.Option(..., "-o", "--output", help="The log to write."),
           force: bool = typer.Option(False, "--force", help="Overwrite the output.")):
     """Merge logs into one (a topic present in several must carry one type)."""
@@ -187,4 +186,4 @@ def printable(text: str) -> str:
 _ENVIRONMENT_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG}
 
 
-__all__ = ["app", "main", "BadInput"]
+__all__ = ["BadInput", "app", "main"]

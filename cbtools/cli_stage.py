@@ -19,12 +19,15 @@ from __future__ import annotations
 import ast
 import dataclasses
 import inspect
+import itertools
 import sys
+import types
 import typing
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
-from typing import Any, Callable, List, Optional, Sequence
+from typing import Any
 
 import typer
 
@@ -53,7 +56,7 @@ class Args:
     none: tuple[Arg, ...] = ()
 
 
-@lru_cache(maxsize=None)
+@cache
 def _module_classes(filename: str) -> dict[str, ast.ClassDef]:
     """Top-level classes of a source file, parsed once (inspect.getsource is much slower)."""
     try:
@@ -63,7 +66,7 @@ def _module_classes(filename: str) -> dict[str, ast.ClassDef]:
     return {n.name: n for n in tree.body if isinstance(n, ast.ClassDef)}
 
 
-@lru_cache(maxsize=None)
+@cache
 def field_docs(cls: type) -> dict[str, str]:
     """Attribute docstrings of a dataclass (the string literal under each field)."""
     docs: dict[str, str] = {}
@@ -73,7 +76,7 @@ def field_docs(cls: type) -> dict[str, str]:
         module = sys.modules.get(klass.__module__)
         node = _module_classes(getattr(module, "__file__", "") or "").get(klass.__name__)
         body = node.body if node is not None else []
-        for prev, item in zip(body, body[1:]):
+        for prev, item in itertools.pairwise(body):
             if (isinstance(prev, ast.AnnAssign) and isinstance(prev.target, ast.Name)
                     and isinstance(item, ast.Expr) and isinstance(item.value, ast.Constant)
                     and isinstance(item.value.value, str)):
@@ -95,10 +98,10 @@ def _cli_type(hint) -> Any:
     if origin in (list, tuple):
         args = [a for a in typing.get_args(inner) if a is not ...]
         if args and all(a in (int, float) for a in args):
-            return Optional[str]  # "x,y,z"
-        return Optional[List[str]]
+            return str | None  # "x,y,z"
+        return list[str] | None
     if optional:
-        return Optional[inner]
+        return inner | None
     return inner
 
 
@@ -133,7 +136,7 @@ def config_options(config: type, *, exclude: Sequence[str] = (),
             default = ...
         annotation = _cli_type(hints[f.name])
         unset_is_default = False
-        if typing.get_origin(annotation) is typing.Union and default == ():
+        if typing.get_origin(annotation) in (typing.Union, types.UnionType) and default == ():
             default, unset_is_default = None, True
         decls = []  # Typer's own: --pos-tol-mm, and --x/--no-x for booleans
         if meta.flag or meta.short:
@@ -186,9 +189,9 @@ def stage_command(app: typer.Typer, stage: str, config: type, doc: str, *,
     parameters = []
     for arg in inputs:
         if arg.many:
-            ann, default = List[Path], typer.Argument(..., help=arg.help)
+            ann, default = list[Path], typer.Argument(..., help=arg.help)
         elif arg.optional:
-            ann, default = Optional[Path], typer.Argument(None, help=arg.help)
+            ann, default = Path | None, typer.Argument(None, help=arg.help)
         else:
             ann, default = Path, typer.Argument(..., help=arg.help)
         parameters.append((arg.name, ann, default))
@@ -196,7 +199,7 @@ def stage_command(app: typer.Typer, stage: str, config: type, doc: str, *,
         parameters.append(("output", Path, typer.Option(..., "-o", "--output",
                                                         help="Output MCAP log.")))
     else:
-        parameters.append(("output", Optional[Path], typer.Option(
+        parameters.append(("output", Path | None, typer.Option(
             None, "-o", "--output", help="Also write the result to this MCAP log.")))
     parameters += [(o.name, o.annotation, o.info) for o in options]
     if seed:

@@ -13,9 +13,10 @@ import dataclasses
 import hashlib
 import importlib
 import os
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 from cbtools.errors import BadInput
 from cbtools.log.chunks import check_mcap_file

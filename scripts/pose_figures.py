@@ -57,7 +57,7 @@ def _phases(ax, n: int) -> None:
 
 
 def _label(m: str) -> str:
-    return NAME.get(m.split("-")[0], m)
+    return NAME.get(m.split("-", maxsplit=1)[0], m)
 
 
 def _per_point(methods: dict, points: list[int], title: str, path: Path) -> None:

@@ -45,4 +45,6 @@ def snapshot() -> dict[str, list[dict]]:
 if __name__ == "__main__":
     import sys
 
-    json.dump(snapshot(), open(sys.argv[1], "w"), indent=1, sort_keys=True)
+    snap = snapshot()
+    with open(sys.argv[1], "w") as f:
+        json.dump(snap, f, indent=1, sort_keys=True)

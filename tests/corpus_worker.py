@@ -55,7 +55,8 @@ def run_case(case: dict) -> dict:
 
 
 def main() -> None:
-    cases = json.load(open(sys.argv[1]))
+    with open(sys.argv[1]) as f:
+        cases = json.load(f)
     results = [run_case(c) for c in cases]
     with open(sys.argv[2], "w") as f:
         json.dump(results, f)

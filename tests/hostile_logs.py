@@ -131,7 +131,7 @@ class _Log:
     def __init__(self, path: Path, *, compression=CompressionType.ZSTD, chunk_size=1 << 20,
                  **kwargs):
         self.path = path
-        self.f = open(path, "wb")
+        self.f = open(path, "wb")  # noqa: SIM115 - the log owns the handle; close() closes it
         self.w = Writer(self.f, compression=compression, chunk_size=chunk_size, **kwargs)
         self.w.start(profile="ros2", library="hostile_logs")
         self.schemas: dict[tuple, int] = {}

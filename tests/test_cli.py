@@ -8,8 +8,7 @@ from pathlib import Path
 
 import polars as pl
 import pytest
-
-from cbtest import FIXTURES, ROOT
+from cbtest import FIXTURES
 
 STANDARD = FIXTURES / "log" / "standard.mcap"
 STANDARD_TOPICS = ["/camera/camera_info", "/camera/image", "/camera/image/compressed", "/imu",

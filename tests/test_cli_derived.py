@@ -11,7 +11,6 @@ import dataclasses
 import json
 
 import pytest
-
 from cbtest import ROOT
 from cli_snapshot import snapshot
 

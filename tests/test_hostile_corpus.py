@@ -18,7 +18,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from cbtest import FIXTURES, ROOT
 
 hostile_logs = pytest.importorskip("hostile_logs")
@@ -137,7 +136,7 @@ def test_command_over_corpus(corpus, tmp_path, command):
                             start_new_session=True, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
-        stdout, stderr = proc.communicate(timeout=840)
+        _stdout, stderr = proc.communicate(timeout=840)
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         pytest.fail(f"{command}: the corpus run did not end within 840 s")

@@ -18,13 +18,13 @@ MAX_LINES = 400
 STUDIES = ("pose", "lfd", "ctrl")
 
 
-def module_name(path: Path) -> str:
-    parts = path.relative_to(ROOT.parent).with_suffix("").parts
+def module_name(path: Path, root: Path = ROOT) -> str:
+    parts = path.relative_to(root.parent).with_suffix("").parts
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def modules() -> dict[str, Path]:
-    return {module_name(p): p for p in sorted(ROOT.rglob("*.py"))}
+def modules(root: Path = ROOT) -> dict[str, Path]:
+    return {module_name(p, root): p for p in sorted(root.rglob("*.py"))}
 
 
 def imported(path: Path, name: str, known: set[str]) -> set[str]:
@@ -40,9 +40,11 @@ def imported(path: Path, name: str, known: set[str]) -> set[str]:
             if node.level:
                 anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
                 base = ".".join(anchor + ([base] if base else []))
-            targets = [f"{base}.{a.name}" for a in node.names] + [base]
+            targets = [f"{base}.{a.name}" for a in node.names]
         for target in targets:
-            # `from pkg import mod` names a module; `from mod import func` names its module.
+            # `from pkg import mod` depends on the module (Python runs pkg/__init__ first, but
+            # a package importing its own modules is not a circle); `from mod import func`
+            # depends on mod.
             while target and target not in known:
                 target = target.rpartition(".")[0]
             if target and target != name and target.startswith("cbtools"):
@@ -50,8 +52,8 @@ def imported(path: Path, name: str, known: set[str]) -> set[str]:
     return found
 
 
-def import_graph() -> dict[str, set[str]]:
-    mods = modules()
+def import_graph(root: Path = ROOT) -> dict[str, set[str]]:
+    mods = modules(root)
     known = set(mods)
     graph = {name: imported(path, name, known) for name, path in mods.items()}
     # A package's __init__ runs before any of its modules; a module importing its own
@@ -96,14 +98,9 @@ def test_the_graph_sees_lazy_and_relative_imports(tmp_path):
     (pkg / "__init__.py").write_text("")
     (pkg / "a.py").write_text("def f():\n    from cbtools.x.b import g\n    return g\n")
     (pkg / "b.py").write_text("from . import a\n")
-    global ROOT
-    saved, ROOT = ROOT, tmp_path / "cbtools"
-    try:
-        graph = import_graph()
-    finally:
-        ROOT = saved
+    graph = import_graph(tmp_path / "cbtools")
     assert graph["cbtools.x.a"] == {"cbtools.x.b"}
-    assert graph["cbtools.x.b"] == {"cbtools.x.a", "cbtools.x"}
+    assert graph["cbtools.x.b"] == {"cbtools.x.a"}
 
 
 def test_no_import_circles():
@@ -137,3 +134,19 @@ def test_study_subpackages_share_role_names():
         for method in methods:
             for role in ("config.py", "stages.py"):
                 assert (method / role).exists(), f"cbtools/{study}/{method.name}/{role} is missing"
+
+
+def test_no_method_imports_another_methods_stages():
+    """A stages.py is an adapter, reached through discovery (and its own study's commands);
+    what another method needs from it belongs in that method's logio.py or core."""
+    graph = import_graph()
+    bad = []
+    for module, targets in graph.items():
+        for target in targets:
+            if not target.endswith(".stages") or module == "cbtools.stage":
+                continue
+            owner = target.rpartition(".")[0]
+            if not (module.startswith(owner + ".") or module == owner
+                    or module == owner.rpartition(".")[0] + ".commands"):
+                bad.append(f"{module} -> {target}")
+    assert not bad, "stages imported across methods: " + "; ".join(sorted(bad))

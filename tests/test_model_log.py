@@ -9,9 +9,9 @@ import pickle
 import pytest
 import torch
 
+from cbtools import model_log as M
 from cbtools.errors import BadInput
 from cbtools.log import LogWriter
-from cbtools import model_log as M
 from cbtools.pose.lifting.net import LiftingNet
 
 torch.set_num_threads(1)

@@ -17,12 +17,12 @@ import time
 from pathlib import Path
 
 import pytest
+from cbtest import FIXTURES, run_cli
+from cbtest import assert_clean_failure as _one_line_exit_2
 
 from cbtools.errors import BadInput
 from cbtools.log import LogReader, LogWriter
 from cbtools.log.atomic import AtomicFile, partials, remove_stale_partials
-from cbtest import FIXTURES, run_cli
-from cbtest import assert_clean_failure as _one_line_exit_2
 
 STANDARD = FIXTURES / "log" / "standard.mcap"
 
@@ -43,7 +43,7 @@ def _race(out: Path, force: bool):
     def writer(label: str, second: bool):
         try:
             w = LogWriter(out, force=force)
-        except BaseException as exc:  # pragma: no cover - reported by the assertions
+        except BaseException as exc:  # noqa: BLE001  # pragma: no cover - what the thread raised, for the assertions
             results[label] = exc
             opened.abort()
             return

@@ -11,7 +11,18 @@ from cbtools.log.schema import SchemaRegistry, default_registry
 from cbtools.log.writer import PROVENANCE_RECORD, LogWriter, Provenance, stamp, to_ns
 
 __all__ = [
-    "Attachment", "ChannelInfo", "LogMessage", "LogReader", "LogWriter", "PROVENANCE_RECORD",
-    "Provenance", "SchemaRegistry", "check_mcap_file", "default_registry", "partial_path",
-    "read_frame", "stamp", "to_ns",
+    "PROVENANCE_RECORD",
+    "Attachment",
+    "ChannelInfo",
+    "LogMessage",
+    "LogReader",
+    "LogWriter",
+    "Provenance",
+    "SchemaRegistry",
+    "check_mcap_file",
+    "default_registry",
+    "partial_path",
+    "read_frame",
+    "stamp",
+    "to_ns",
 ]

@@ -20,8 +20,8 @@ import struct
 
 import numpy as np
 
-import cbtools.log.limits as limits
 from cbtools.errors import BadInput
+from cbtools.log import limits
 from cbtools.log.message import Message, _as_dict, _count, _short
 from cbtools.log.msgdef import PRIMITIVE_SIZES, Field, parse_default
 from cbtools.log.schema import SchemaRegistry

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 from mcap.records import Message as McapMessage
 
-import cbtools.log.limits as limits
 from cbtools.errors import BadInput
+from cbtools.log import limits
 from cbtools.log.msgdef import quote
 
 MAGIC = b"\x89MCAP0\r\n"

@@ -26,7 +26,7 @@ def csv_ready(frame: pl.DataFrame) -> pl.DataFrame:
             else:
                 cols.append(col.list.eval(pl.element().cast(pl.String)).list.join(";"))
         elif isinstance(dtype, (pl.List, pl.Struct)):
-            cols.append(col.map_elements(lambda v: str(v), return_dtype=pl.String))
+            cols.append(col.map_elements(str, return_dtype=pl.String))
         elif dtype == pl.Binary:
             cols.append(col.bin.encode("hex"))
         else:

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-import cbtools.log.limits as limits
 from cbtools.errors import BadInput
+from cbtools.log import limits
 
 
 class Message:
@@ -19,6 +19,7 @@ class Message:
 
     __slots__ = ()
     _type = ""
+    __hash__ = None  # mutable and compared by value: unhashable, as defining __eq__ alone already made it
 
     def to_dict(self) -> dict:
         out = {}

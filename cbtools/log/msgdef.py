@@ -14,8 +14,8 @@ import re
 import struct
 from dataclasses import dataclass
 
-import cbtools.log.limits as limits
 from cbtools.errors import BadInput
+from cbtools.log import limits
 
 PRIMITIVE_SIZES = {
     "bool": 1, "byte": 1, "char": 1, "int8": 1, "uint8": 1,

@@ -17,8 +17,8 @@ from pathlib import Path
 
 from mcap.reader import SeekingReader
 
-import cbtools.log.limits as limits
 from cbtools.errors import BadInput
+from cbtools.log import limits
 from cbtools.log.cdr import Codec
 from cbtools.log.chunks import ChunkReader, _reason, check_mcap_file
 from cbtools.log.message import Message
@@ -89,7 +89,7 @@ class LogReader(ChunkReader):
     def __init__(self, path: str | os.PathLike):
         self.path = Path(path)
         check_mcap_file(self.path)
-        self._file = open(self.path, "rb")
+        self._file = open(self.path, "rb")  # noqa: SIM115 - the reader owns the handle; close() closes it
         self._size = os.fstat(self._file.fileno()).st_size
         try:
             self._reader = SeekingReader(self._file, record_size_limit=limits.MAX_RECORD_BYTES)
@@ -103,7 +103,7 @@ class LogReader(ChunkReader):
                            "re-index it with `mcap recover`")
         self._codecs: dict[int, Codec] = {}
         self._checked: set[int] = set()
-        self._counts: dict[int, int] | None | bool = False  # False: not computed yet
+        self._counts: dict[int, int] | bool | None = False  # False: not computed yet
 
     # ------------------------------------------------------------------ channels
     def _schema_name(self, channel) -> str:

@@ -14,8 +14,8 @@ import re
 from functools import lru_cache
 from pathlib import Path
 
-import cbtools.log.limits as limits
 from cbtools.errors import BadInput
+from cbtools.log import limits
 from cbtools.log.msgdef import (
     NAMESPACES,
     Field,

@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from cbtools.errors import BadInput
-from cbtools.log.reader import LogReader
 from cbtools.log.msgdef import quote
+from cbtools.log.reader import LogReader
 from cbtools.stage import StageContext, stage
 
 

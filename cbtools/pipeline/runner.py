@@ -158,7 +158,7 @@ class Step:
 
 
 def prepare_stage(pipeline: Pipeline, entry: StageEntry, out: Path, cache_dir: Path,
-                  outputs: dict[str, Path], force: bool) -> "Step | StageRun":
+                  outputs: dict[str, Path], force: bool) -> Step | StageRun:
     """The cached StageRun when the stage's key is unchanged, else the Step to run (BadInput
     when its output is a file the runner did not write and not `force`)."""
     output = out / entry.output_name

@@ -13,9 +13,18 @@ Each keypoint is also a TF frame of the same name whose origin is the keypoint.
 
 from __future__ import annotations
 
-from cbtools.sim.excavator import (IMU_BODIES, KEYPOINTS, LABEL_BACKGROUND, LABEL_CAMERA_ARM,  # noqa: F401
-                                   LABEL_DISTRACTOR, LABEL_GROUND, LABEL_MOUND, LABEL_TRUCK,
-                                   MACHINES, WORLD as WORLD_FRAME)
+from cbtools.sim.excavator import (  # noqa: F401
+    IMU_BODIES,
+    KEYPOINTS,
+    LABEL_BACKGROUND,
+    LABEL_CAMERA_ARM,
+    LABEL_DISTRACTOR,
+    LABEL_GROUND,
+    LABEL_MOUND,
+    LABEL_TRUCK,
+    MACHINES,
+)
+from cbtools.sim.excavator import WORLD as WORLD_FRAME  # noqa: F401 - re-exported: C.WORLD_FRAME (pose modules, tests)
 
 SKELETON: tuple[tuple[str, str], ...] = (
     ("cabin", "boom_stick"),        # boom

@@ -122,7 +122,7 @@ class CellSpec:
             raise ValueError(f"target cell {self.target} is outside the grid "
                              f"x {self.cells_x}, y {self.cells_y}")
 
-    def with_target(self, ix: int, iy: int) -> "CellSpec":
+    def with_target(self, ix: int, iy: int) -> CellSpec:
         return replace(self, target=(int(ix), int(iy)))
 
     # -- geometry ---------------------------------------------------------------------------
@@ -181,7 +181,7 @@ class CellSpec:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "CellSpec":
+    def from_dict(cls, d: dict) -> CellSpec:
         obs = tuple(Box(o["name"], tuple(o["lo"]), tuple(o["hi"])) for o in d.get("obstacles", ()))
         return cls(target=tuple(d["target"]), obstacles=obs, cells_x=tuple(d.get("cells_x", (0, 5))),
                    cells_y=tuple(d.get("cells_y", (-3, 3))), name=d.get("name", ""),

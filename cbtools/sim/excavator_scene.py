@@ -71,7 +71,8 @@ def sample_scene(rig: Rig, rng: np.random.Generator, randomize: bool, dig_az: fl
         az, r = rng.uniform(0, 2 * np.pi), rng.uniform(4.0, 14.0) if site else rng.uniform(2.8, 5.0)
         s = rng.uniform(0.2, 1.2) if site else rng.uniform(0.1, 0.4)
         kind = str(rng.choice(["box", "cylinder"]))
-        size = (s, s * rng.uniform(0.5, 1.5), s * rng.uniform(0.5, 2.0)) if kind == "box" else (s, s * rng.uniform(1, 3), 0.0)
+        size = ((s, s * rng.uniform(0.5, 1.5), s * rng.uniform(0.5, 2.0)) if kind == "box"
+                else (s, s * rng.uniform(1, 3), 0.0))
         z = size[2] if kind == "box" else size[1]
         distractors.append((kind, tuple(float(v) for v in size),
                             (float(r * np.cos(az)), float(r * np.sin(az)), float(z)),

@@ -12,10 +12,16 @@ from pathlib import Path
 import numpy as np
 
 from cbtools.sim.bullet import import_pybullet
-
 from cbtools.sim.camera import Pinhole, view_matrix
-from cbtools.sim.excavator import (LABEL_CAMERA_ARM, LABEL_DISTRACTOR, LABEL_GROUND,
-                                   LABEL_MOUND, LABEL_TRUCK, RIG_DIR, Rig)
+from cbtools.sim.excavator import (
+    LABEL_CAMERA_ARM,
+    LABEL_DISTRACTOR,
+    LABEL_GROUND,
+    LABEL_MOUND,
+    LABEL_TRUCK,
+    RIG_DIR,
+    Rig,
+)
 from cbtools.sim.excavator_scene import Scene
 
 PAINTED = {"excavator": ("excavator/upper", "excavator/boom", "excavator/stick"),

@@ -43,7 +43,7 @@ def urdf_path(name: str) -> Path:
     return ROBOT_DIR / f"{name}.urdf"
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def joints(name: str) -> tuple[JointInfo, ...]:
     """The movable joints of robot `name` in chain order (root to tool0)."""
     root = ET.parse(urdf_path(name)).getroot()
@@ -76,7 +76,7 @@ def joint_limits(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             np.array([j.max_velocity for j in js]))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def reach(name: str) -> float:
     """An upper bound of the distance from the base origin to tool0, m: the lengths of every
     joint offset from the root to tool0, plus the longest travel of each prismatic joint."""

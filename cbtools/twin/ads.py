@@ -17,7 +17,7 @@ import os
 import sys
 import threading
 import time
-from typing import Callable
+from collections.abc import Callable
 
 from cbtools.twin.codec import LosslessCodec
 from cbtools.twin.constants import ADS_COMMAND_VAR, ADS_PORT, ADS_STATE_VAR

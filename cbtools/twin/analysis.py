@@ -2,8 +2,8 @@
 errors, latency statistics and message accounting. No files, no CLI."""
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -125,7 +125,8 @@ class TwinAnalysis:
 
     def to_json(self) -> dict:
         out = {"lag_ms": self.lag_ms, "lag_compensated": self.lag_compensated,
-               "alignment": "one physical sample per virtual sample (nearest in time), no lag removed (seed)", "joints": self.joints,
+               "alignment": "one physical sample per virtual sample (nearest in time), no lag removed (seed)",
+               "joints": self.joints,
                "ee_mm": self.ee_mm, "latency_ms": self.latency_ms, "messages": self.messages,
                "samples": self.samples}
         if self.compensated is not None:

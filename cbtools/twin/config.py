@@ -132,15 +132,19 @@ class TwinRunConfig:
     trajectory_topic: str = ""
     """JointState topic to replay when --trajectory is a log (default: the only JointState topic)."""
     rate: float = 0.0
-    """Command rate in Hz, 1..5000 (0: the seed's rates: 100 for the reach trajectory, the MATLAB planner's limit; else 250 for MQTT, 1000 for ADS)."""
+    """Command rate in Hz, 1..5000 (0: the seed's rates: 100 for the reach trajectory, the MATLAB
+    planner's limit; else 250 for MQTT, 1000 for ADS)."""
     duration: float = 10.0
-    """Seconds to run, repeating the trajectory; 0 runs it once (not used with --repeat). rate x duration: 1..1,000,000 commands."""
+    """Seconds to run, repeating the trajectory; 0 runs it once (not used with --repeat).
+    rate x duration: 1..1,000,000 commands."""
     broker: str = ""
-    """mqtt://[user@]host[:port] or mqtts://... (TLS) of a real broker; '' starts the embedded one; 'env' reads CBTOOLS_MQTT_BROKER (embedded if unset). A password in it is stored as ***."""
+    """mqtt://[user@]host[:port] or mqtts://... (TLS) of a real broker; '' starts the embedded one;
+    'env' reads CBTOOLS_MQTT_BROKER (embedded if unset). A password in it is stored as ***."""
     username: str = ""
     """MQTT user name (default: the broker URL's, else $CBTOOLS_MQTT_USERNAME)."""
     password_file: str = ""
-    """File whose first line is the MQTT password (default: the broker URL's, else $CBTOOLS_MQTT_PASSWORD). Only the path is stored."""
+    """File whose first line is the MQTT password (default: the broker URL's, else
+    $CBTOOLS_MQTT_PASSWORD). Only the path is stored."""
     ca_file: str = ""
     """mqtts: PEM CA certificate(s) the broker's certificate must chain to (default: the system's CAs)."""
     cert_file: str = ""
@@ -355,7 +359,8 @@ class TwinRunConfig:
 @dataclass(frozen=True)
 class TwinAnalyzeConfig:
     lag_compensation: bool = False
-    """Also give the errors after removing the estimated lag, as a labelled second table (default: the seed's definition only, no lag removed)."""
+    """Also give the errors after removing the estimated lag, as a labelled second table (default: the
+    seed's definition only, no lag removed)."""
     max_lag_s: float = 1.0
     """Largest lag searched, seconds."""
     reach_tol_rad: float = param(0.001, min=0, min_exclusive=True, max=1.0,

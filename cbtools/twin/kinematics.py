@@ -172,7 +172,7 @@ class Chain:
         return q, float(np.linalg.norm(target[:3, 3] - self.fk(q)[:3, 3]))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def chain(robot: str) -> Chain:
     return Chain(robot)
 

@@ -20,12 +20,12 @@ import time
 
 import numpy as np
 
-from cbtools.twin.codec import Frame, FrameError, LosslessCodec, get_codec
-from cbtools.twin.kinematics import chain
-from cbtools.twin.physical import PhysicalConfig, PhysicalRobotCore, limits_violation
 from cbtools.errors import BadInput, CbtoolsError
+from cbtools.twin.codec import Frame, FrameError, LosslessCodec, get_codec
 from cbtools.twin.config import MqttEndpoint
 from cbtools.twin.constants import ENV_PASSWORD, ENV_USERNAME, FRAME_JOINTS, JOINT_RESOLUTIONS, MAX_MEASURED
+from cbtools.twin.kinematics import chain
+from cbtools.twin.physical import PhysicalConfig, PhysicalRobotCore, limits_violation
 from cbtools.twin.transport import parse_broker_url, sleep_until
 
 MAX_FAULT_TEXTS = 50

@@ -3,6 +3,7 @@ trajectories of the paper's experiments (section 4.5.1). Plans are (N, 7) joint 
 frame-slot order A1..A6, E1, one row per control tick of ``dt`` seconds."""
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -147,7 +148,7 @@ def experiment_plan(ch: Chain, name: str, dt: float, *, seed: int = 0, vel_scale
                                                                   cartesian_speed_m_s=cartesian_speed_m_s)])
     if name == "random":
         pts = [home, *random_goals(ch, n_goals, seed), home]
-        return np.concatenate([joint_mode(a, b, vmax, amax, dt) for a, b in zip(pts[:-1], pts[1:])])
+        return np.concatenate([joint_mode(a, b, vmax, amax, dt) for a, b in itertools.pairwise(pts)])
     raise ValueError(f"unknown experiment '{name}'; one of {', '.join(EXPERIMENTS)} or a log path")
 
 

@@ -262,9 +262,12 @@ def render_tables(results: list[dict], lag_compensation: bool = False) -> str:
                 continue
             res_note = "; ".join(f"{tr.upper()}: {_resolution(r0)}" for tr, r0 in
                                  ((tr, rows[0]) for tr, rows in ((t, pick(t, "physical", trajs)) for t, _ in cols)))
+            aligned = ("aligned to the same number of samples, estimated lag not removed" if which is None
+                       else "virtual shifted by the estimated lag, on the physical timestamps")
             out += ["", title + suffix,
-                    f"({'aligned to the same number of samples, estimated lag not removed' if which is None else 'virtual shifted by the estimated lag, on the physical timestamps'}; {res_note})",
-                    f"{'':10s}" + "".join(f"{tr.upper() + ' avg':>14s}{tr.upper() + ' max':>14s}{tr.upper() + ' lag ms':>14s}"
+                    f"({aligned}; {res_note})",
+                    f"{'':10s}" + "".join(f"{tr.upper() + ' avg':>14s}{tr.upper() + ' max':>14s}"
+                                          f"{tr.upper() + ' lag ms':>14s}"
                                           for tr, _ in cols)]
             for j in joints:
                 cells = []

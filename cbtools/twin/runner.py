@@ -124,10 +124,11 @@ class TwinRunner:
                 "--record", str(self.peer_record), "--fault", c.fault,
                 "--fault-start-s", repr(float(c.fault_start_s)), "--fault-duration-s", repr(float(c.fault_duration_s)),
                 *extra]
-        err = open(Path(self._tmp.name) / "peer.err", "w")
         child_env = {k: v for k, v in os.environ.items() if k not in (C.ENV_USERNAME, C.ENV_PASSWORD)}
-        self.peer_proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err,
-                                          text=True, env={**child_env, **(env or {}), "PYTHONUNBUFFERED": "1"})
+        # the child writes peer.err through its own copy of the descriptor; the parent's is closed at once
+        with open(Path(self._tmp.name) / "peer.err", "w") as err:
+            self.peer_proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err,
+                                              text=True, env={**child_env, **(env or {}), "PYTHONUNBUFFERED": "1"})
         ready, _, _ = select.select([self.peer_proc.stdout], [], [], 30.0)
         line = self.peer_proc.stdout.readline() if ready else ""
         if not line.startswith("ready"):

@@ -125,7 +125,8 @@ def _analyze(run, cfg: TwinAnalyzeConfig) -> dict:
 @dataclass(frozen=True)
 class TwinReportConfig:
     lag_compensation: bool = False
-    """Also give Tables 4.2-4.4 after removing the estimated lag, as labelled extra tables (default: the seed's definition only)."""
+    """Also give Tables 4.2-4.4 after removing the estimated lag, as labelled extra tables (default: the
+    seed's definition only)."""
     max_lag_s: float = 1.0
     """Largest lag searched, seconds."""
     reach_tol_rad: float = param(0.001, min=0, min_exclusive=True, max=1.0,

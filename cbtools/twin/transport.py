@@ -11,8 +11,8 @@ import re
 import socket
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 from urllib.parse import unquote, urlsplit
 
 from cbtools.errors import BadInput
@@ -133,7 +133,7 @@ class Link(ABC):
     def send(self, payload: bytes) -> bool:
         """Send one frame; False when it could not be handed to the medium (counted lost)."""
 
-    def poll(self) -> None:
+    def poll(self) -> None:  # noqa: B027 - a hook on purpose: push transports keep this no-op
         """Polling transports read the peer's variable here; push transports do nothing."""
 
     @abstractmethod

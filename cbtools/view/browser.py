@@ -18,8 +18,8 @@ import sys
 import tempfile
 import time
 import urllib.request
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync",
@@ -59,9 +59,9 @@ def _wait_http(url: str, timeout_s: float) -> None:
         try:
             with urllib.request.urlopen(url, timeout=2):
                 return
-        except OSError:
+        except OSError as exc:
             if time.monotonic() > end:
-                raise TimeoutError(f"{url} did not answer in {timeout_s:.0f} s")
+                raise TimeoutError(f"{url} did not answer in {timeout_s:.0f} s") from exc
             time.sleep(0.2)
 
 

@@ -58,7 +58,7 @@ def rrd_contents(rrd: Path) -> dict[str, EntityData]:
             continue
         cells = [c.strip() for c in line[4:].rstrip(" │").split("┆")]
         if cells[0] == "RowId":
-            index_cols = {i: c for i, c in enumerate(cells)}
+            index_cols = dict(enumerate(cells))
             names = dict(index_cols)
         elif cells[0].startswith("row_"):
             d = entities.setdefault(entity, EntityData())
@@ -111,8 +111,8 @@ def blueprint_views(bp) -> list:
     """Every view of a rerun.blueprint.Blueprint (containers walked)."""
     import rerun.blueprint as rrb
 
-    out, todo = [], list(getattr(bp, "root_container", None) and [bp.root_container] or [])
-    todo += [p for p in getattr(bp, "parts", [])] if not todo else []
+    out, todo = [], list((getattr(bp, "root_container", None) and [bp.root_container]) or [])
+    todo += list(getattr(bp, "parts", [])) if not todo else []
     while todo:
         x = todo.pop()
         if isinstance(x, rrb.View):

@@ -6,10 +6,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from cbtools.pose.constants import (KEYPOINTS, SKELETON, TOPIC_IMAGE,
-                                    TOPIC_KEYPOINTS_3D, TOPIC_POSE_2D, TOPIC_POSE_3D,
-                                    TOPIC_POSE_FUSED, TOPIC_POSE_IMU, VIS_OCCLUDED, VIS_OUTSIDE,
-                                    VIS_VISIBLE)
+from cbtools.pose.constants import (
+    KEYPOINTS,
+    SKELETON,
+    TOPIC_IMAGE,
+    TOPIC_KEYPOINTS_3D,
+    TOPIC_POSE_2D,
+    TOPIC_POSE_3D,
+    TOPIC_POSE_FUSED,
+    TOPIC_POSE_IMU,
+    VIS_OCCLUDED,
+    VIS_OUTSIDE,
+    VIS_VISIBLE,
+)
 from cbtools.view.registry import blueprint, has, panels, renderer, state
 
 COLOURS = {VIS_VISIBLE: (40, 220, 60), VIS_OCCLUDED: (255, 60, 40), VIS_OUTSIDE: (150, 150, 150)}

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
-from typing import Callable
+from collections.abc import Callable
 
 Renderer = Callable[..., None]
 _RENDERERS: dict[str, list[Renderer]] = {}

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import contextlib
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from cbtools.log import LogReader
-from cbtools.view.registry import (TIMELINE, applies, blueprint_for, finishers_for,
-                                    load_renderers, reset_state)
+from cbtools.view.registry import TIMELINE, applies, blueprint_for, finishers_for, load_renderers, reset_state
 
 
 def view_logs(paths: Sequence[Path], save: Path | None = None, *,

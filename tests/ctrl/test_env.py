@@ -140,8 +140,8 @@ def frames():
 def test_reward_identical_observation_is_the_maximum(small_net, frames):
     import torch
 
-    from cbtools.ctrl.translation.model import to_tensor
     from cbtools.ctrl.policy.reward import reward_value
+    from cbtools.ctrl.translation.model import to_tensor
 
     with torch.no_grad():
         feat = small_net.encode(to_tensor(frames[:1]))[0]
@@ -153,8 +153,8 @@ def test_reward_identical_observation_is_the_maximum(small_net, frames):
 def test_reward_orders_a_nearer_frame_above_a_farther_one(small_net, frames):
     import torch
 
-    from cbtools.ctrl.translation.model import to_tensor
     from cbtools.ctrl.policy.reward import reward_value
+    from cbtools.ctrl.translation.model import to_tensor
 
     with torch.no_grad():
         feat = small_net.encode(to_tensor(frames[:1]))[0]
@@ -168,9 +168,9 @@ def test_reward_orders_a_nearer_frame_above_a_farther_one(small_net, frames):
 def test_translated_reward_schedule_and_weights(small_net, frames):
     import torch
 
+    from cbtools.ctrl.policy.reward import TranslatedReward, reward_value
     from cbtools.ctrl.translation.model import to_tensor
     from cbtools.ctrl.videos.render import Renderer
-    from cbtools.ctrl.policy.reward import TranslatedReward, reward_value
 
     t = 5
     with torch.no_grad():

@@ -46,7 +46,8 @@ def test_target_marker_moves(renderer):
     away = np.r_[0.0, 0.0, 0.5, 0, 0, 0, 1]                 # the tile out of the way
     a = renderer.render(away, (2, 0), "bottom")
     b = renderer.render(away, (2, 1), "bottom")
-    green = lambda im: (im[..., 1].astype(int) - np.maximum(im[..., 0], im[..., 2]) > 60)
+    def green(im):
+        return (im[..., 1].astype(int) - np.maximum(im[..., 0], im[..., 2]) > 60)
     assert green(a).sum() > 3 and green(b).sum() > 3
     assert not np.array_equal(green(a), green(b))
 

@@ -5,11 +5,18 @@ import numpy as np
 import pytest
 import rdp
 from dtaidistance import dtw_ndim
+from lfd_synth import insertion_demos
 
 from cbtools.lfd import quat as Q
-from cbtools.lfd.align.align import (align_demos, cap_keys, rdp_mask, rdp_tree, resample_keep_keys,
-                               validate_demo, warp_onto)
-from lfd_synth import insertion_demos
+from cbtools.lfd.align.align import (
+    align_demos,
+    cap_keys,
+    rdp_mask,
+    rdp_tree,
+    resample_keep_keys,
+    validate_demo,
+    warp_onto,
+)
 
 
 @pytest.mark.parametrize("eps", [0.001, 0.01, 0.05])

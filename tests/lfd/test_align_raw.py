@@ -26,10 +26,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from cbtest import run_cli
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-from cbtest import run_cli
 from cbtools.lfd import quat as Q
 from cbtools.lfd.align.align import align_demos
 from cbtools.lfd.gc.logio import POSE_TYPE, pose_msg

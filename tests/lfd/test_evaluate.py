@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from cbtools.lfd.demos import expert
-from cbtools.lfd.execution import evaluate as E, ik
+from cbtools.lfd.execution import evaluate as E
+from cbtools.lfd.execution import ik
 from cbtools.sim import ceiling as C
 
 
@@ -59,7 +60,7 @@ def test_a_misplaced_tile_fails_the_threshold(solver, expert_q):
 def test_a_duct_in_the_way_is_a_collision(solver):
     cell = C.site((3, 1))                              # duct_3_2 beside it
     start = expert.nominal_start(cell)
-    key, names = expert.keyframes(cell, start, 0, 55.0, expert.SIDES[0][1])
+    key, _names = expert.keyframes(cell, start, 0, 55.0, expert.SIDES[0][1])
     poses = expert._dense_path(key, 80)
     res = solver.solve(C.tool_from_tile(poses))
     (r,) = E.evaluate_trials([E.Trial("gcot", 0, cell, res.q, res.reachable)])
@@ -88,8 +89,9 @@ def test_two_processes_give_the_same_results(expert_q):
 
 
 def test_summary_counts_add_up():
-    mk = lambda ok, why: E.TrialResult("gco", 0, ok, why, "", 1.0, 30.0, 0.01, np.zeros(3), np.zeros(3),
-                                       (2, 0), 10, 0)
+    def mk(ok, why):
+        return E.TrialResult("gco", 0, ok, why, "", 1.0, 30.0, 0.01, np.zeros(3), np.zeros(3),
+                                           (2, 0), 10, 0)
     s = E.summarize([mk(True, ""), mk(False, "collision"), mk(False, "threshold"), mk(False, "unreachable")])
     assert s["trials"] == 4 and s["successes"] == 1 and s["success_rate"] == 0.25
     assert s["collisions"] + s["threshold"] + s["unreachable"] + s["successes"] == s["trials"]

@@ -42,7 +42,7 @@ def test_ik_of_a_demonstration_reaches_every_waypoint_within_limits(solver):
     res = solver.solve(tool)
     assert res.reachable.all()
     assert res.pos_err.max() < 5e-4 and res.rot_err_deg.max() < 0.1
-    lo, hi, vmax = robots.joint_limits("kr120")
+    lo, hi, _vmax = robots.joint_limits("kr120")
     assert np.all(res.q >= lo - 1e-12) and np.all(res.q <= hi + 1e-12)
     assert ik.max_joint_step(res.q) < 0.2                 # one configuration, no flips
     # cross-check the answer with pybullet's own FK
@@ -81,7 +81,7 @@ def test_limits_are_respected_when_the_pose_needs_more():
     q[1] = np.radians(20.0)
     pose = s.fk(q[None])
     res = s.solve(np.repeat(pose, 3, axis=0))
-    lo, hi, _ = robots.joint_limits("kr120")
+    _lo, hi, _ = robots.joint_limits("kr120")
     assert np.all(res.q[:, 1] <= hi[1] + 1e-12)
     assert not res.reachable.any() or np.all(res.q[:, 1] <= hi[1])
 

@@ -8,15 +8,15 @@ import math
 
 import numpy as np
 import pytest
-
 from cbtest import FIXTURES, run_cli
 from cbtest import assert_clean_failure as clean_failure
+from lfd_synth import insertion_demos, write_demos_log
+
 from cbtools.errors import BadInput
 from cbtools.lfd import checks as K
 from cbtools.lfd.gc.logio import GC_TYPE, POSE_TYPE, pose_msg
 from cbtools.log import LogReader, LogWriter, stamp
 from cbtools.stage import get_stage, make_config, run_stage
-from lfd_synth import insertion_demos, write_demos_log
 
 GC_LOG = FIXTURES / "gc" / "golden.mcap"
 JOINTS_LOG = FIXTURES / "ik" / "golden.mcap"
@@ -217,8 +217,8 @@ def test_non_unit_gc_quaternions_are_normalised(tmp_path):
 
 # ------------------------------------------------------------------------------ 3 ik quaternions
 def _traj(n=12):
-    from cbtools.log import read_frame
     from cbtools.lfd.demos.logio import POSE_COLS
+    from cbtools.log import read_frame
 
     df = read_frame(FIXTURES / "ik" / "input.mcap", "/trajectory/ee_pose")
     return df.select(POSE_COLS).to_numpy()[:n].copy()
@@ -366,8 +366,8 @@ def test_reproduce_refuses_a_start_no_robot_reaches(tmp_path, args, needle):
 
 
 def test_reproduce_start_limit_is_capped_by_robot_reach():
-    from cbtools.lfd.reproduce.reproduce import start_limit
     from cbtools.lfd.gc.logio import read_gc
+    from cbtools.lfd.reproduce.reproduce import start_limit
     from cbtools.sim.ceiling import max_tile_reach
 
     gc, _ = read_gc(GC_LOG)
@@ -380,8 +380,8 @@ def test_reproduce_start_limit_is_capped_by_robot_reach():
 
 
 def test_reproduce_waypoints_are_bounded(monkeypatch):
-    from cbtools.lfd.reproduce.reproduce import reproduce_detail
     from cbtools.lfd.gc.logio import read_gc
+    from cbtools.lfd.reproduce.reproduce import reproduce_detail
 
     gc, _ = read_gc(GC_LOG)
     p0 = gc.directrix[0] - 0.5 * gc.frames[0][:, 2] + [0.4, 0.0, 0.0]   # off the first plane: case 3

@@ -2,14 +2,20 @@
 
 import numpy as np
 import pytest
+from lfd_synth import arc_demos, insertion_demos
 from scipy.spatial.transform import Rotation
 
 from cbtools.lfd import quat as Q
 from cbtools.lfd.align.align import align_demos
 from cbtools.lfd.gc.gc import build_gc
-from cbtools.lfd.reproduce.reproduce import (orientations, positions, project_step, reproduce,
-                                   reproduce_detail, sample_section_point)
-from lfd_synth import arc_demos, insertion_demos
+from cbtools.lfd.reproduce.reproduce import (
+    orientations,
+    positions,
+    project_step,
+    reproduce,
+    reproduce_detail,
+    sample_section_point,
+)
 
 
 @pytest.fixture(scope="module")

@@ -4,14 +4,15 @@ realistic cell (webs, arm_collision)."""
 
 import numpy as np
 import pytest
+from lfd_synth import tube_demos
 
 from cbtools.lfd.execution import evaluate as E
-from cbtools.lfd.experiment import experiment as X, tables as T
+from cbtools.lfd.experiment import experiment as X
+from cbtools.lfd.experiment import tables as T
 from cbtools.lfd.gc.gc import build_gc
 from cbtools.lfd.reproduce.refine import refine
 from cbtools.lfd.reproduce.reproduce import reproduce
 from cbtools.sim import ceiling as C
-from lfd_synth import tube_demos
 
 
 def _result(method, reason, refined=False):

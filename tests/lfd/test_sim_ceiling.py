@@ -36,7 +36,7 @@ def test_flat_tile_cannot_pass_but_tilted_yawed_tile_can():
 def test_resting_tile_rests_on_the_flanges():
     cell = C.CellSpec(target=(2, 0))
     rest = cell.target_pose()
-    lo, hi = C.tile_aabb(rest)
+    lo, _hi = C.tile_aabb(rest)
     assert lo[2] == pytest.approx(C.GRID_Z)
     assert not C.tile_overlaps(rest + [0, 0, 1e-4, 0, 0, 0, 0], cell.boxes()).any()
     assert C.tile_overlaps(rest - [0, 0, 1e-3, 0, 0, 0, 0], cell.bars()).any()

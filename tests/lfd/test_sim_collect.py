@@ -114,7 +114,7 @@ def test_realistic_demos_are_executable_by_the_arm():
     cell = C.site((2, 1), "realistic")
     rng = np.random.default_rng(1)
     style = expert.ExpertStyle(rot_drift_deg=C.ROT_DRIFT_DEG["realistic"])
-    for k in range(2):
+    for _k in range(2):
         d = expert.expert_demo(cell, expert.nominal_start(cell) + rng.normal(0, 0.04, 3), rng, style)
         assert not expert.collides(cell, d.poses, margin=0.0)
         assert expert.arm_hits(cell, d.poses, step_m=0.002) == ""

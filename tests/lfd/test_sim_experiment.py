@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from cbtools.lfd.demos import expert
-from cbtools.lfd.experiment import experiment as X, tables as T
+from cbtools.lfd.experiment import experiment as X
+from cbtools.lfd.experiment import tables as T
 from cbtools.sim import ceiling as C
 
 

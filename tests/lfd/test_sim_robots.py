@@ -50,8 +50,8 @@ def _pybullet_fk(name, qs):
         body = pb.loadURDF(str(robots.urdf_path(name)), useFixedBase=True, physicsClientId=cid)
         idx = {pb.getJointInfo(body, i, physicsClientId=cid)[1].decode(): i
                for i in range(pb.getNumJoints(body, physicsClientId=cid))}
-        tool = [i for i in range(pb.getNumJoints(body, physicsClientId=cid))
-                if pb.getJointInfo(body, i, physicsClientId=cid)[12].decode() == "tool0"][0]
+        tool = next(i for i in range(pb.getNumJoints(body, physicsClientId=cid))
+                if pb.getJointInfo(body, i, physicsClientId=cid)[12].decode() == "tool0")
         out = []
         for q in qs:
             for jn, v in zip(robots.joint_names(name), q):

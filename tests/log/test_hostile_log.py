@@ -90,7 +90,7 @@ def test_injected_code_never_runs(corpus, kind):
 
 def test_generated_source_holds_no_name_from_the_log(monkeypatch):
     """Symbols in the generated codec are counters: a type name never reaches the source."""
-    import cbtools.log.cdrgen as cdrgen
+    from cbtools.log import cdrgen
 
     sources: list[str] = []
     real = cdrgen._Gen.ns_src
@@ -332,9 +332,8 @@ def test_nan_inf_values_are_data_not_errors(corpus):
 
 def test_odd_names_stay_one_line(corpus):
     _, logs = corpus
-    with LogReader(logs["odd_names"]) as r:
-        with pytest.raises(BadInput) as info:
-            r.require("/nope\nreally")
+    with LogReader(logs["odd_names"]) as r, pytest.raises(BadInput) as info:
+        r.require("/nope\nreally")
     assert "\n" not in str(info.value) and "\\n" in str(info.value)
 
 
@@ -421,7 +420,7 @@ def test_cli_over_crafted_logs(corpus, tmp_path, command):
             continue
         err = [ln for ln in r.stderr.splitlines()
                if ln.strip() and "re_mcap" not in ln and "re_importer" not in ln]
-        expected = 0 if kind in EXPECT_OK or command == "info" and kind in INFO_OK else 2
+        expected = 0 if kind in EXPECT_OK or (command == "info" and kind in INFO_OK) else 2
         if r.returncode != expected:
             problems.append(f"{command} {kind}: exit {r.returncode}, expected {expected}: "
                             f"{r.stderr[-800:]}")

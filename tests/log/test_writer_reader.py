@@ -1,8 +1,5 @@
 """Writer/reader round trips, atomic output, provenance, attachments, topic selection."""
 
-import json
-
-import numpy as np
 import pytest
 
 from cbtools.errors import BadInput
@@ -41,10 +38,9 @@ def test_round_trip_provenance_attachments(tmp_path):
 
 def test_exception_inside_writer_leaves_nothing(tmp_path):
     path = tmp_path / "b.mcap"
-    with pytest.raises(RuntimeError):
-        with LogWriter(path) as w:
-            w.write("/p", "geometry_msgs/msg/PoseStamped", _pose(0), 0)
-            raise RuntimeError("boom")
+    with pytest.raises(RuntimeError), LogWriter(path) as w:
+        w.write("/p", "geometry_msgs/msg/PoseStamped", _pose(0), 0)
+        raise RuntimeError("boom")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -53,9 +49,8 @@ def test_existing_output_needs_force_and_survives_until_success(tmp_path):
     path.write_bytes(b"user data")
     with pytest.raises(BadInput, match="--force"):
         LogWriter(path)
-    with pytest.raises(ValueError):
-        with LogWriter(path, force=True) as w:
-            raise ValueError
+    with pytest.raises(ValueError), LogWriter(path, force=True) as w:
+        raise ValueError
     assert path.read_bytes() == b"user data"
     with LogWriter(path, force=True) as w:
         w.write("/s", "std_msgs/msg/String", {"data": "x"}, 0)
@@ -112,8 +107,7 @@ def test_raw_copies_of_one_type_with_two_definitions_are_refused(tmp_path):
     from cbtools.errors import BadInput
     from cbtools.log import LogWriter
 
-    with pytest.raises(BadInput, match="differs from the one already"):
-        with LogWriter(tmp_path / "x.mcap") as w:
-            w.raw_channel("/a", "pkg/msg/T", "int32 a\n")
-            w.raw_channel("/b", "pkg/msg/T", "float64 a\n")
+    with pytest.raises(BadInput, match="differs from the one already"), LogWriter(tmp_path / "x.mcap") as w:
+        w.raw_channel("/a", "pkg/msg/T", "int32 a\n")
+        w.raw_channel("/b", "pkg/msg/T", "float64 a\n")
     assert not list(tmp_path.iterdir())

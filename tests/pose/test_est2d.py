@@ -132,7 +132,7 @@ def test_the_second_pass_box_matches_the_training_boxes():
     assert again.side == pytest.approx(box.side)
 
 
-def test_same_seed_same_weights_and_estimates(annotated, collected, tmp_path):  # noqa: F811
+def test_same_seed_same_weights_and_estimates(annotated, collected, tmp_path):
     params = {**TINY, "epochs": 2, "eval_frames": 4}
     for name, seed in (("a", 1), ("b", 1), ("c", 2)):
         run_stage("train-2d", [annotated], tmp_path / f"{name}.mcap", params, seed=seed)
@@ -148,7 +148,7 @@ def test_same_seed_same_weights_and_estimates(annotated, collected, tmp_path):  
     assert m1 == m2 and len(m1) == 32
 
 
-def test_estimates_are_at_the_images_time_in_original_px(annotated, collected, tmp_path):  # noqa: F811
+def test_estimates_are_at_the_images_time_in_original_px(annotated, collected, tmp_path):
     model = tmp_path / "m.mcap"
     run_stage("train-2d", [annotated], model, {**TINY, "epochs": 1, "eval_frames": 2}, seed=0)
     for src, name in ((annotated, "ann"), (collected, "raw")):
@@ -207,7 +207,7 @@ def tiny_model(eight):
     return out
 
 
-def test_train_2d_bad_inputs(collected, tmp_path):  # noqa: F811
+def test_train_2d_bad_inputs(collected, tmp_path):
     out = tmp_path / "m.mcap"
     r = run_cli("train-2d", collected, "-o", out)
     assert_clean_failure(r, "has no /pose/keypoints2d", "train-2d needs an annotated log (cbtools annotate)",
@@ -225,7 +225,7 @@ def test_train_2d_bad_inputs(collected, tmp_path):  # noqa: F811
     assert_clean_failure(r, "preset", out=out)
 
 
-def test_infer_2d_bad_inputs(annotated, tiny_model, tmp_path):  # noqa: F811
+def test_infer_2d_bad_inputs(annotated, tiny_model, tmp_path):
     out = tmp_path / "e.mcap"
     # a model log without weights
     with LogWriter(tmp_path / "noweights.mcap") as w:

@@ -4,7 +4,6 @@ import json
 
 import numpy as np
 import pytest
-
 from pose_logs import annotated, collected  # noqa: F401  (fixtures)
 from scipy.spatial.transform import Rotation
 
@@ -54,7 +53,7 @@ def test_visible_keypoints_sit_on_machine_pixels(annotated):
     from cbtools.pose.messages import decode_image
     with LogReader(annotated) as r:
         seg = {m.log_time_ns: decode_image(m.msg) for m in r.messages(C.TOPIC_SEGMENTATION)}
-        kps = [m for m in r.messages(C.TOPIC_KEYPOINTS_2D)]
+        kps = list(r.messages(C.TOPIC_KEYPOINTS_2D))
     codes = np.concatenate([np.frombuffer(m.msg.visibility, np.uint8) for m in kps])
     assert (codes == C.VIS_VISIBLE).mean() > 0.5
     on_machine = []
@@ -101,7 +100,7 @@ def test_truck_between_camera_and_bucket_occludes_it():
         results = {}
         for name, truck in (("clear", None), ("truck", (tip[0], tip[1] - 6.0, 0.0))):
             world.set_scene(Scene(truck, (), (), None, (0.5, 0.4, 0.3, 1.0), None, dict(DEFAULT_LIGHT)))
-            rgb, depth, labels = world.render(T_opt)
+            _rgb, depth, labels = world.render(T_opt)
             results[name] = annotate_frame(pts, cam.P, depth, labels, owners, radius, np.arange(1, 6))
             if truck is not None:
                 col, row = np.round(results[name].uv[3]).astype(int)
@@ -124,7 +123,8 @@ def test_exports_follow_appendix_a(annotated):
     assert {"img_paths", "joint_self", "objpos", "scale_provided", "isValidation"} <= set(rec)
     assert len(rec["joint_self"]) == 4 and all(len(j) == 3 for j in rec["joint_self"])
     assert rec["scale_provided"] == pytest.approx((rec["bbox"][3] - rec["bbox"][1] + 1) / 200)
-    assert rec["objpos"] == pytest.approx([(rec["bbox"][0] + rec["bbox"][2]) / 2, (rec["bbox"][1] + rec["bbox"][3]) / 2])
+    assert rec["objpos"] == pytest.approx([(rec["bbox"][0] + rec["bbox"][2]) / 2,
+                                           (rec["bbox"][1] + rec["bbox"][3]) / 2])
     assert len(h36m["Y2d"][0]) == 8 and len(h36m["Y3d"][0]) == 12 and len(h36m["camPose"][0]) == 6
     assert np.allclose(h36m["Y3d"][0][2::3], kp3[0].z)
     # the split is by camera pose: runs are wholly train or wholly validation

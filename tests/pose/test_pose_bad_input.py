@@ -1,7 +1,5 @@
 """Bad input to the pose stages: one clear line, exit 2, no output left behind."""
 
-import pytest
-
 from pose_logs import annotated, collected  # noqa: F401  (fixtures)
 
 

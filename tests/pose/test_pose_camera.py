@@ -3,8 +3,15 @@
 import numpy as np
 import pytest
 
-from cbtools.sim.camera import (Pinhole, campose_from_pose, link_to_optical, look_at,
-                                pose_from_campose, project, view_matrix)
+from cbtools.sim.camera import (
+    Pinhole,
+    campose_from_pose,
+    link_to_optical,
+    look_at,
+    pose_from_campose,
+    project,
+    view_matrix,
+)
 
 
 def test_optical_axes_follow_rep103():

@@ -4,9 +4,8 @@ import json
 
 import numpy as np
 import pytest
-
-from pose_logs import annotated, collected  # noqa: F401  (fixtures)
 from PIL import Image
+from pose_logs import annotated, collected  # noqa: F401  (fixtures)
 
 from cbtools.errors import BadInput
 from cbtools.log import LogReader

@@ -11,8 +11,8 @@ from cbtools.sim.excavator_tasks import make_cycle
 def test_fk_matches_pybullet(machine):
     import pybullet as p
 
-    from cbtools.sim.excavator_world import World
     from cbtools.sim.camera import Pinhole
+    from cbtools.sim.excavator_world import World
 
     rig = make_rig(machine)
     world = World(rig, Pinhole(16, 16))

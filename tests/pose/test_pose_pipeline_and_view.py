@@ -7,6 +7,7 @@ from pathlib import Path
 
 from cbtools.log import LogReader
 from cbtools.pose import constants as C
+
 ROOT = Path(__file__).resolve().parents[2]
 
 

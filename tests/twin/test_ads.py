@@ -36,7 +36,8 @@ def test_ads_round_trip_by_cached_handles(plc):
         assert len(seen) == 1                                        # polling reports changes only
     # two symbol lookups at connect, none per call
     lookups = [r for r in plc.server.request_history
-               if struct.unpack("<H", r.ams_header.command_id)[0] == 9 and struct.unpack("<I", r.ams_header.data[:4])[0] == HNDBYNAME]
+               if struct.unpack("<H", r.ams_header.command_id)[0] == 9
+               and struct.unpack("<I", r.ams_header.data[:4])[0] == HNDBYNAME]
     assert len(lookups) == 2
 
 

@@ -1,8 +1,16 @@
 import numpy as np
 import pytest
 
-from cbtools.twin.analysis import (Stream, align_by_count, analyze_streams, estimate_lag, latency_stats,
-                                   message_counts, per_run_stats, pose_reached_ns)
+from cbtools.twin.analysis import (
+    Stream,
+    align_by_count,
+    analyze_streams,
+    estimate_lag,
+    latency_stats,
+    message_counts,
+    per_run_stats,
+    pose_reached_ns,
+)
 
 NAMES = ("A1", "A2", "A3", "A4", "A5", "A6", "E1")
 

@@ -8,7 +8,7 @@ from cbtools.twin.codec import FixedWidthCodec, Frame, FrameError, LosslessCodec
 
 def _random_frames(n, seed=0):
     rng = np.random.default_rng(seed)
-    for i in range(n):
+    for _i in range(n):
         joints = tuple(rng.uniform(-6.0, 6.0, 6).tolist()) + (float(rng.uniform(-20.0, 20.0)),)
         yield Frame(int(rng.integers(0, 2**32)), int(rng.integers(0, 2**62)), int(rng.integers(-1, 2**31)), joints)
 

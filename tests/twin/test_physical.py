@@ -4,8 +4,14 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from cbtools.twin.physical import (RSI_STEP, FirstOrderFilter, PhysicalConfig, PhysicalRobotCore,
-                                   limits_violation, rsi_quantize)
+from cbtools.twin.physical import (
+    RSI_STEP,
+    FirstOrderFilter,
+    PhysicalConfig,
+    PhysicalRobotCore,
+    limits_violation,
+    rsi_quantize,
+)
 
 
 def test_filter_step_response_matches_discrete_and_continuous_pt1():

@@ -30,7 +30,7 @@ def test_digital_twin_small_prints_the_four_tables(tmp_path):
         assert res["messages"]["malformed"] == 0
     for res in healthy:
         assert res["messages"]["command"]["lost"] == 0, res["log"]
-    e1 = [r for r in healthy if r["run"]["trajectory"] == "random"][0]["joints"]["E1"]
+    e1 = next(r for r in healthy if r["run"]["trajectory"] == "random")["joints"]["E1"]
     assert e1["avg"] < 0.05 and e1["max"] < 0.25  # the track follows (lag and stalls included: the seed's definition)
     # Table 4.1: one value per trajectory run (4 VtoV runs: x, y, z, triangle; 2 VtoP runs)
     for r in healthy:
@@ -43,7 +43,7 @@ def test_digital_twin_small_prints_the_four_tables(tmp_path):
     assert len(reach) == 2
     assert all(r["samples"]["virtual"] == 500 and r["samples"]["physical"] > 5 * 500 for r in reach)
     # the fault-injected run: frames are lost, the PCA fires and holds the discrepancy near 0.1 rad
-    on = [r for r in results if r["run"].get("fault") == "drop"][0]
+    on = next(r for r in results if r["run"].get("fault") == "drop")
     assert on["pca"]["triggers"] > 0 and on["pca"]["replans"] >= 1
     assert on["messages"]["fault_dropped"] > 0
     assert max(e["max"] for n, e in on["joints"].items() if n != "E1") < 0.15

@@ -2,8 +2,14 @@ import numpy as np
 import pytest
 
 from cbtools.twin.kinematics import chain
-from cbtools.twin.planner import (cartesian_path, cartesian_waypoints, experiment_plan, joint_mode,
-                                  random_goals, reach_trajectory)
+from cbtools.twin.planner import (
+    cartesian_path,
+    cartesian_waypoints,
+    experiment_plan,
+    joint_mode,
+    random_goals,
+    reach_trajectory,
+)
 
 
 def test_joint_mode_reaches_goal_within_velocity_and_acceleration_limits():

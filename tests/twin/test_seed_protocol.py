@@ -70,7 +70,7 @@ def test_pca_fires_under_dropped_frames_and_bounds_the_discrepancy():
     on, off = out[True], out[False]
     assert on[0].stats["pca_triggers"] > 0 and off[0].stats["pca_triggers"] == 0
     assert any(e.event == C.EV_REPLAN for e in on[0].pca_events)
-    assert on[1] < 0.13 < 0.18 < off[1]
+    assert on[1] < 0.13 and off[1] > 0.18
     # with the PCA every waypoint is still commanded: the run ends at the plan's end
     assert on[0].command_q[-1][0] == pytest.approx(plan[-1][0])
 

@@ -29,7 +29,7 @@ class Mosquitto:
     require_certificate: clients must present a certificate signed by the CA.
     """
 
-    def __init__(self, tmp: Path, *, users: dict[str, str] | None = None, tls: "TestCerts | None" = None,
+    def __init__(self, tmp: Path, *, users: dict[str, str] | None = None, tls: TestCerts | None = None,
                  server: str = "server", require_certificate: bool = False) -> None:
         self.port = free_port()
         self.conf = tmp / f"mosquitto-{self.port}.conf"
@@ -104,7 +104,7 @@ class TestCerts:
         return self.dir / f"{name}.key"
 
     @classmethod
-    def make_ca(cls, dir: Path, name: str = "ca") -> "TestCerts":
+    def make_ca(cls, dir: Path, name: str = "ca") -> TestCerts:
         dir.mkdir(parents=True, exist_ok=True)
         _openssl("req", "-x509", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes",
                  "-keyout", f"{name}.key", "-out", f"{name}.crt", "-days", "2", "-subj", f"/CN=cbtools test {name}",

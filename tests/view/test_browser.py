@@ -48,7 +48,7 @@ def test_twin_joint_plots_are_not_blank(tmp_path):
     rrd = tmp_path / "twin.rrd"
     view_logs([FIX / "twin-analyze/input.mcap"], rrd, play_s=0.001)
     img = _png(screenshot(rrd, tmp_path / "twin.png", width=1280, height=800))
-    h, w, _ = img.shape
+    _h, w, _ = img.shape
     plots = img[:, w * 2 // 5:]  # the joint grid: right three fifths
     assert _near(plots, VIRTUAL_RGB, 30).sum() > 200, "no virtual (blue) line in the joint plots"
     assert _near(plots, PHYSICAL_RGB, 30).sum() > 200, "no physical (orange) line in the joint plots"

@@ -51,7 +51,7 @@ def _topics(paths: list[Path]) -> set[str]:
 
 
 def test_drawings_on_the_loader_timeline_within_the_log_span(recording):
-    study, rrd, contents = recording
+    study, _rrd, contents = recording
     logs = STUDIES[study]
     lo, hi = _span(logs)
     topics = _topics(logs)
@@ -71,7 +71,7 @@ def test_drawings_on_the_loader_timeline_within_the_log_span(recording):
 
 
 def test_every_view_of_the_layout_has_data(recording):
-    study, rrd, contents = recording
+    study, _rrd, contents = recording
     load_renderers()
     logs = STUDIES[study]
     stages = []
@@ -95,7 +95,7 @@ def test_every_view_of_the_layout_has_data(recording):
 
 
 def test_drawn_entities_carry_their_frame(recording):
-    study, rrd, contents = recording
+    study, _rrd, contents = recording
     want = {"pose": {"/camera/image_raw/annotation/keypoints": "camera_optical_image_plane",
                      "/camera/image_raw/annotation/bbox": "camera_optical_image_plane",
                      "/camera/segmentation/classes": "camera_optical_image_plane",

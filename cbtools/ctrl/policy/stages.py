@@ -172,7 +172,8 @@ def train_policy_stage(ctx: StageContext, cfg: TrainPolicyConfig) -> dict:
     seconds = time.perf_counter() - t0
     extra = {"mode": cfg.mode, "reward": cfg.reward, "context": context, "view": cfg.view, "size": size,
              "cell": scenes[0].cell, "env": asdict(env_cfg), "scenes": [s.name for s in scenes],
-             "targets": [list(s.target) for s in scenes], "starts": [np.asarray(s.start, float).tolist() for s in scenes],
+             "targets": [list(s.target) for s in scenes],
+             "starts": [np.asarray(s.start, float).tolist() for s in scenes],
              "model": str(model_path)}
     with ctx.writer() as w:
         t = 0
@@ -261,8 +262,8 @@ def run_ctrl_stage(ctx: StageContext, cfg: RunCtrlConfig) -> dict:
     from cbtools.lfd.demos.logio import pose_msg
     from cbtools.lfd.execution import evaluate as EV
     from cbtools.lfd.execution.logio import SUMMARY_FIELDS
-    from cbtools.pose.messages import rgb_message
     from cbtools.model_log import read_model
+    from cbtools.pose.messages import rgb_message
 
     if len(ctx.inputs) != 2:
         raise BadInput(f"run-ctrl takes a policy log and a scenes log, got {len(ctx.inputs)} inputs")
@@ -302,7 +303,7 @@ def run_ctrl_stage(ctx: StageContext, cfg: RunCtrlConfig) -> dict:
     by_method: dict[str, list] = {}
     for r in results:
         by_method.setdefault(r.method, []).append(r)
-    for method, rs in by_method.items():        # trial numbers within each method
+    for rs in by_method.values():        # trial numbers within each method
         for i, r in enumerate(rs):
             r.trial = i
     figures: dict = {}

@@ -186,7 +186,7 @@ def translated_context(net: CtrlNet, demo_frames: np.ndarray, context: np.ndarra
     frames = np.asarray(demo_frames)
     if frames.ndim != 5 or frames.shape[-1] != 3:
         raise ValueError(f"demo_frames must be (D, T, H, W, 3), got {frames.shape}")
-    d, t = frames.shape[:2]
+    _d, _t = frames.shape[:2]
     z_s = encode_sources(net, frames, chunk)
     f, im = translate_encoded(net, z_s, context, chunk)
     return f.mean(0), im.mean(0)
@@ -338,7 +338,7 @@ def train(videos: Sequence[Video], cfg, seed: int = 0,
         val = tuple(x.contiguous(memory_format=cl) for x in val)
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     history: list[dict] = []
-    sums = {k: 0.0 for k in ("total", "trans", "rec", "align")}
+    sums = dict.fromkeys(("total", "trans", "rec", "align"), 0.0)
     count = 0
     steps = range(1, cfg.iterations + 1)
     if progress is not None:
@@ -363,7 +363,7 @@ def train(videos: Sequence[Video], cfg, seed: int = 0,
                    "rec": sums["rec"] / count, "align": sums["align"] / count}
             row.update(evaluate(net, val))
             history.append(row)
-            sums = {k: 0.0 for k in sums}
+            sums = dict.fromkeys(sums, 0.0)
             count = 0
     del t0
     net = net.to(memory_format=torch.contiguous_format).eval()

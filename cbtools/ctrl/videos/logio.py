@@ -102,8 +102,9 @@ def _read_group(path, info_template: str, image_template: str, what: str, tool: 
         names_with_info = {info_re.match(t)["demo"] for t in info_topics}
         orphans = sorted(t for t in image_topics if image_re.match(t)["demo"] not in names_with_info)
         if orphans:
+            demo = image_re.match(orphans[0])["demo"]
             raise BadInput(f"{path}: topic '{orphans[0]}': {what} without scene messages (no "
-                           f"{info_template.format(demo=image_re.match(orphans[0])['demo'], scene=image_re.match(orphans[0])['demo'])})")
+                           f"{info_template.format(demo=demo, scene=demo)})")
         for m in r.messages(info_topics):
             name = info_re.match(m.topic)["demo"]
             if name in infos:
@@ -133,7 +134,7 @@ def _read_group(path, info_template: str, image_template: str, what: str, tool: 
             ts, fs = images.setdefault(g["demo"], {}).setdefault(g["view"], ([], []))
             ts.append(m.log_time_ns)
             fs.append(img)
-    for name, (scene, rec_views, size, _) in infos.items():
+    for name, (_scene, _rec_views, size, _) in infos.items():
         if shape is not None and shape[:2] != (size, size):
             raise BadInput(f"{path}: topic '{info_template.format(demo=name, scene=name)}': size {size} px "
                            f"but the frames are {shape[1]}x{shape[0]} px")
@@ -148,7 +149,7 @@ def read_videos(path, views=None) -> list[Video]:
     infos, images = _read_group(path, N.VIDEO_INFO_TOPIC, N.VIDEO_TOPIC, "videos", "render-demos", views)
     want = list(views) if views is not None else sorted({v for d in images.values() for v in d})
     out = []
-    for name, (scene, _, _, t_info) in sorted(infos.items(), key=lambda kv: (kv[1][3], kv[0])):
+    for name, (scene, _, _, _t_info) in sorted(infos.items(), key=lambda kv: (kv[1][3], kv[0])):
         per = images.get(name, {})
         missing = [v for v in want if v not in per]
         if missing:
@@ -172,7 +173,7 @@ def read_scenes(path, views=None) -> list[tuple[Scene, dict]]:
                                 "make-scenes", views)
     want = list(views) if views is not None else sorted({v for d in images.values() for v in d})
     out = []
-    for name, (scene, _, _, t_info) in sorted(infos.items(), key=lambda kv: (kv[1][3], kv[0])):
+    for name, (scene, _, _, _t_info) in sorted(infos.items(), key=lambda kv: (kv[1][3], kv[0])):
         per = images.get(name, {})
         got = {}
         for v in want:

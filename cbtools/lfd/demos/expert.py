@@ -270,7 +270,7 @@ def choose_side(cell: C.CellSpec, start: np.ndarray, robot: str = "kr120", arm: 
             if clear and not collides(cell, path) and not (arm and arm_hits(cell, path, robot)):
                 return side
             continue
-        key, names = keyframes(cell, start, side, 55.0, SIDES[side][1])
+        key, _names = keyframes(cell, start, side, 55.0, SIDES[side][1])
         path = _dense_path(key)
         # 2 cm of room from flanges, ducts and deck; the webs, which the tile passes within
         # millimetres of by design, at the demonstration's own 3 mm

@@ -39,6 +39,7 @@ def collect_stage(ctx: StageContext, cfg: CollectConfig) -> dict:
             topic = N.DEMO_TOPIC.format(name=d.name)
             for tn, p in zip(d.t_ns, d.poses):
                 w.write(topic, N.POSE_TYPE, pose_msg(tn, p), log_time_ns=int(tn))
-        w.metadata(N.SCENE_RECORD, {d.name: json.dumps(K.scene(d.target, cfg.ducts, cfg.cell).to_dict()) for d in demos})
+        w.metadata(N.SCENE_RECORD, {d.name: json.dumps(K.scene(d.target, cfg.ducts, cfg.cell).to_dict())
+                                    for d in demos})
     counts = [len(d.t_ns) for d in demos]
     return {"demos": len(demos), "samples": f"{min(counts)}-{max(counts)}"}

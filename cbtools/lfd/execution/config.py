@@ -79,9 +79,8 @@ class EvaluateStageConfig:
 
     def __post_init__(self):
         X.check_placement(self.executor, self.ray_address)
-        if self.target:
-            if len(K.parse_cells(self.target, "--target")) != 1:
-                raise ValueError(f"target must be one cell IX,IY, got {self.target!r}")
+        if self.target and len(K.parse_cells(self.target, "--target")) != 1:
+            raise ValueError(f"target must be one cell IX,IY, got {self.target!r}")
         if not isinstance(self.topic, str) or not self.topic:
             raise ValueError(f"topic must be a non-empty string, got {self.topic!r}")
         K.robot(self.robot)

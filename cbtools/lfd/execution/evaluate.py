@@ -4,8 +4,9 @@ A trial is a joint trajectory (N, dof) for one scene. It fails `unreachable` whe
 reported any waypoint out of reach (it is then not executed), `collision` when the gripped
 tile touches a flange, a web, a duct or the deck on the way (setting it down on the target's
 own flanges excepted, `ceiling.in_landing_zone`), `arm_collision` (with `EvalConfig.arm`, the
-realistic cell) when a robot link or the gripper (`ceiling.GRIPPER_BOXES`) does, and `threshold` when the released tile comes to
-rest with more than `threshold_cm3` of its volume outside the target tile volume (§3.6.3).
+realistic cell) when a robot link or the gripper (`ceiling.GRIPPER_BOXES`) does, and `threshold`
+when the released tile comes to rest with more than `threshold_cm3` of its volume outside the
+target tile volume (§3.6.3).
 
 `evaluate_trials` runs trials in one process or fans them out over a process pool; each trial
 is independent (its own scene and trajectory), so the same list can be sharded onto Ray.
@@ -161,8 +162,7 @@ def run_trial(world, trial: Trial, cfg: EvalConfig) -> TrialResult:
     for i in np.flatnonzero(near):
         world.place_tile(poses[i])
         d, name = world.closest(0.05)
-        if d < clearance:
-            clearance = d
+        clearance = min(clearance, d)
         if d < cfg.contact_tol and not hit:
             hit = name
     arm_hit = arm_collision(world, q, poses) if cfg.arm and not hit else ""
@@ -192,7 +192,7 @@ def arm_collision(world, q: np.ndarray, tile_poses: np.ndarray) -> str:
     rot = _rotations(tool[:, 3:])
     first = len(q)
     part = ""
-    for k, (centre, size) in enumerate(GRIPPER_BOXES):
+    for _k, (centre, size) in enumerate(GRIPPER_BOXES):
         pose = np.c_[tool[:, :3] + rot @ np.asarray(centre), tool[:, 3:]]
         ov = obb_aabb_overlap(pose, size, boxes).any(axis=1)
         if ov.any() and int(np.argmax(ov)) < first:
@@ -269,5 +269,6 @@ def summarize(results: list[TrialResult]) -> dict:
            "refined": sum(r.refined for r in results),
            "mean_non_overlap_cm3": float(np.mean(vols)) if vols else float("nan")}
     for f in FAILURES:
-        out[{"collision": "collisions", "arm_collision": "arm_collisions"}.get(f, f)] = sum(r.failure_reason == f for r in results)
+        key = {"collision": "collisions", "arm_collision": "arm_collisions"}.get(f, f)
+        out[key] = sum(r.failure_reason == f for r in results)
     return out

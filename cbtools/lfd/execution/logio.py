@@ -11,8 +11,8 @@ from cbtools.lfd.demos.logio import pose_msg
 from cbtools.log import stamp
 from cbtools.stage import StageContext
 
-SUMMARY_FIELDS = ("trials", "successes", "success_rate", "collisions", "arm_collisions", "threshold", "unreachable", "refined",
-                  "mean_non_overlap_cm3")
+SUMMARY_FIELDS = ("trials", "successes", "success_rate", "collisions", "arm_collisions", "threshold", "unreachable",
+                  "refined", "mean_non_overlap_cm3")
 """The fields of a TrialSummary taken from `evaluate.summarize` (evaluate, lfd-experiment, run-ctrl)."""
 
 

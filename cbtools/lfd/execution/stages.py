@@ -137,7 +137,7 @@ def evaluate_stage(ctx: StageContext, cfg: EvaluateStageConfig) -> dict:
                        f"evaluate runs at most MAX_TRIALS = {K.MAX_TRIALS} trials")
     fk = IKSolver(IKConfig(robot=cfg.robot))
     trials, methods = [], []
-    for k, (path, topic) in enumerate(jobs):
+    for _k, (path, topic) in enumerate(jobs):
         q, reach, prov = _joint_trials(path, topic, cfg, names)
         method = cfg.method or str(prov.get("params", {}).get("method", "") or "trial")
         end = C.tile_from_tool(fk.fk(q[-1:]))[0]

@@ -60,12 +60,12 @@ def experiment_stage(ctx: StageContext, cfg: ExperimentStageConfig) -> dict:
     if translations:
         table = T.format_table3(translations) + "\n" + table
     print(table, file=sys.stdout, flush=True)
-    phase = ({m: "phase1" for m in X.PHASE1 + X.EXTRA1 + ("ctrl",)}
-             | {m: "phase2" for m in X.PHASE2 + X.EXTRA2 + ("ctrl_new",)})
+    phase = (dict.fromkeys(X.PHASE1 + X.EXTRA1 + ("ctrl",), "phase1")
+             | dict.fromkeys(X.PHASE2 + X.EXTRA2 + ("ctrl_new",), "phase2"))
     paths = {(m, p.index): p.trajectory for m, plans in res.plans.items() for p in plans[: cfg.save_paths]}
     # the gate: GCO, and phase 2 as it ran before the seed's rows split it (GCOT + refinement
     # when refinement runs, GCOT otherwise); every row is reported whatever the gate says
-    targets = {m: cfg.min_success for m in ("gco", "gcot_refined" if cfg.refine else "gcot")}
+    targets = dict.fromkeys(("gco", "gcot_refined" if cfg.refine else "gcot"), cfg.min_success)
     figures = write_results(ctx, res.results, -1.0, phase, table, paths)
     low = [f"{m} success {figures[f'{m}_success_%']:.1f}% is below --min-success {v:g}%"
            for m, v in targets.items() if v >= 0 and f"{m}_success_%" in figures and figures[f"{m}_success_%"] < v]

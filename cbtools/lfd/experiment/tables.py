@@ -81,7 +81,7 @@ def read_trials(paths: list[Path]) -> dict[str, list]:
                         start=_point(x.start), target=_point(x.target),
                         target_cell=tuple(int(v) for v in x.target_cell), n_waypoints=int(x.n_waypoints),
                         n_unreachable=int(x.n_unreachable), refined=bool(x.refined)))
-    for method, rows in out.items():
+    for rows in out.values():
         rows.sort(key=lambda t: t.trial)
     return out
 
@@ -155,7 +155,8 @@ def format_table3(results: Iterable[Any], threshold_cm2: float | None = None) ->
         threshold_cm2 = ths.pop() if len(ths) == 1 else None
     th = f"non-overlap <= {threshold_cm2:g} cm^2" if threshold_cm2 is not None else "within the threshold"
     group = f"{'':14}{'measured':>32}   |{'the seed':>32}"
-    head = f"{'':14}{'Success':>9}{'Failure':>9}{'Success rate':>14}   |{'Success':>9}{'Failure':>9}{'Success rate':>14}"
+    head = (f"{'':14}{'Success':>9}{'Failure':>9}{'Success rate':>14}   "
+            f"|{'Success':>9}{'Failure':>9}{'Success rate':>14}")
     title = (f"Table 3.3: translation success on held-out scenes (the mean over demonstrations; "
              f"tile read back from the last translated frame, {th})")
     lines = [title, group, head]
@@ -191,7 +192,8 @@ def format_table(summaries: dict[str, dict], cell: str = "") -> str:
     with the paper's counts beside them, then our labelled extra rows ('+')."""
     lines = []
     where = f" [{cell} cell]" if cell else ""
-    for title, methods in ((f"Table 3.4  phase 1: start on the GC, demonstrated targets{where}", PHASE1 + CTRL1 + EXTRA1),
+    for title, methods in ((f"Table 3.4  phase 1: start on the GC, demonstrated targets{where}",
+                            PHASE1 + CTRL1 + EXTRA1),
                            (f"Table 3.5  phase 2: new start and target locations{where}", PHASE2 + CTRL2 + EXTRA2)):
         rows = [m for m in methods if m in summaries]
         if not rows:

@@ -180,7 +180,7 @@ class GC:
         s = int(np.argmin(np.linalg.norm(d, axis=1)))  # outside: report the nearest section
         return Location(s, float(eta[s]), float(theta[s]), float(pd[s]), False)
 
-    def translated(self, offset: np.ndarray) -> "GC":
+    def translated(self, offset: np.ndarray) -> GC:
         """The same cylinder moved by offset (m): Algorithm 3's translate(D, p_t)."""
         o = np.asarray(offset, float).reshape(3)
         demos = self.demos.copy()

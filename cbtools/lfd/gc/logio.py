@@ -4,7 +4,8 @@ topic names of the align / gc / reproduce / refine stages.
 API
 ---
 gc_to_msg(gc, frame_id, stamp_ns, sample_period_ns, names) -> dict
-gc_from_msg(msg, source) -> (GC, info) BadInput naming source and the field; info: frame_id, stamp_ns, sample_period_ns, demo_names
+gc_from_msg(msg, source) -> (GC, info) BadInput naming source and the field;
+    info: frame_id, stamp_ns, sample_period_ns, demo_names
 pose_msg(row, frame_id, t_ns) -> dict geometry_msgs/PoseStamped from an (x, y, z, qx, qy, qz, qw) row
 read_gc(path, topic=GC_TOPIC) -> (GC, info) the first GeneralizedCylinder of a log's topic
 """
@@ -101,7 +102,8 @@ def _params(msg, source: str) -> GCParams:
     known = {f.name for f in dataclasses.fields(GCParams)}
     unknown = sorted(set(params) - known)
     if unknown:
-        _fail(source, f"params_json has unknown key(s) {', '.join(unknown)}; expected some of {', '.join(sorted(known))}")
+        _fail(source, f"params_json has unknown key(s) {', '.join(unknown)}; "
+                      f"expected some of {', '.join(sorted(known))}")
     for k in ("object_size", "plane_axis"):
         if k in params:
             v = params[k]

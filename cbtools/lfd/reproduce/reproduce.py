@@ -25,8 +25,8 @@ directrix ends on it; a start inside the GC starts at its cross-section (case 1)
 the first plane (within ``coplanar_tol``) but outside is joined by a straight line to the
 point of S_0 at ratio ``eta_outside`` along its angle (case 2; a start just off the plane
 but within the radius keeps its own ratio); any other start becomes the vertex of a GC
-rebuilt from straight lines to every demo's start, p_1 drawn on S_1 (case 3). ``converge`` (default on) lets eta fall smoothly
-to 0 after the insertion point, so the trajectory ends on the directrix end, the target.
+rebuilt from straight lines to every demo's start, p_1 drawn on S_1 (case 3). ``converge`` (default on)
+lets eta fall smoothly to 0 after the insertion point, so the trajectory ends on the directrix end, the target.
 """
 
 from __future__ import annotations

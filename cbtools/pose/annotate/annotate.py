@@ -72,7 +72,7 @@ def bounding_box(labels: np.ndarray, machine_ids: np.ndarray, uv: np.ndarray,
     rows, cols = np.nonzero(mask)
     xs = list(cols.astype(float))
     ys = list(rows.astype(float))
-    if len(xs):
+    if xs:
         xs, ys = [min(xs), max(xs)], [min(ys), max(ys)]
     inside = vis != VIS_OUTSIDE
     xs += list(uv[inside, 0])
@@ -104,4 +104,4 @@ def split_runs(runs: np.ndarray, val_fraction: float, rng: np.random.Generator) 
     n_val = int(round(val_fraction * len(unique)))
     if val_fraction > 0 and n_val == 0 and len(unique) > 1:
         n_val = 1
-    return set(int(r) for r in rng.permutation(unique)[:n_val])
+    return {int(r) for r in rng.permutation(unique)[:n_val]}

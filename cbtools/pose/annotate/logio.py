@@ -110,7 +110,8 @@ def annotate_log(reader, w, val_fraction: float, seed: int, passthrough: bool, p
         t = message.log_time
         ann, cap, (width, height) = annotate_one(frame, labels, reader.path, t)
         is_val = int(cap.run) in val_runs
-        w.write(C.TOPIC_KEYPOINTS_2D, M.KP2D, M.keypoints2d_message(t, ann, is_val, cap.run, cap.image_name, image_topic), log_time_ns=t)
+        w.write(C.TOPIC_KEYPOINTS_2D, M.KP2D,
+                M.keypoints2d_message(t, ann, is_val, cap.run, cap.image_name, image_topic), log_time_ns=t)
         w.write(C.TOPIC_KEYPOINTS_3D, M.KP3D, M.keypoints3d_message(t, ann, is_val, cap.run), log_time_ns=t)
         counts += np.bincount(ann.visibility, minlength=3)[:3]
         mpii.append(formats.mpii_record(cap.image_name, width, height, ann.uv, ann.visibility,

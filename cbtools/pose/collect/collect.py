@@ -9,8 +9,8 @@ same images. IMU and encoder streams run continuously on the one simulation cloc
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
-from typing import Iterator
 
 import numpy as np
 

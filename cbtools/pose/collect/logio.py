@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -44,7 +44,7 @@ class StreamWriter:
             data = M.imu_records(rig.imu_frames[body], t, s.orientation[k], s.gyro[k], s.accel[k], *cov)
             self.imus[body] = (t, data, w.channel(C.imu_topic(body), M.IMU))
         self.j_i = 0
-        self.imu_i = {b: 0 for b in imus}
+        self.imu_i = dict.fromkeys(imus, 0)
         self.count = {"joint_states": 0, "imu": 0}
 
     def until(self, t_s: float) -> None:

@@ -197,7 +197,7 @@ def train(train_frames: Frames, val_frames: Frames, cfg, seed: int, progress=lam
         bn_x = np.stack([geo.crop(im, b)[0] for im, b in zip(probe.images, probe.boxes)] +
                         [geo.crop(im, whole_box(im.shape[:2]))[0] for im in probe.images[::4]])
         history, n, busy = [], len(train_frames), 0.0
-        for epoch in progress(range(1, cfg.epochs + 1), total=cfg.epochs, description="train-2d"):
+        for _epoch in progress(range(1, cfg.epochs + 1), total=cfg.epochs, description="train-2d"):
             order = rng.permutation(n)
             whole = rng.random(n) < cfg.whole_image
             total, t0 = 0.0, time.perf_counter()

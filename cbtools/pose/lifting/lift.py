@@ -121,7 +121,8 @@ class Samples:
         return len(self.xy)
 
     def take(self, rows: np.ndarray) -> Samples:
-        pick = (lambda a: None if a is None else a[rows])
+        def pick(a):
+            return (None if a is None else a[rows])
         return Samples(self.xy[rows], self.score[rows], pick(self.cams), pick(self.xyz), pick(self.imu))
 
 

@@ -20,8 +20,9 @@ def _v(x, fmt: str = "{:.2f}") -> str:
 def _table(title: str, head: list[str], rows: list[list[str]]) -> str:
     cols = [head] + rows
     width = [max(len(r[i]) for r in cols) for i in range(len(head))]
-    line = lambda r: "  ".join(c.ljust(width[0]) if i == 0 else c.rjust(width[i])
-                               for i, c in enumerate(r))
+    def line(r):
+        return "  ".join(c.ljust(width[0]) if i == 0 else c.rjust(width[i])
+                                   for i, c in enumerate(r))
     return "\n".join([title, line(head), *map(line, rows)])
 
 
