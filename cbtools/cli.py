@@ -15,10 +15,13 @@ from pathlib import Path
 
 import typer
 
+from cbtools.cli_stage import PANELS, CbGroup
 from cbtools.errors import BadInput, CbtoolsError
 
 app = typer.Typer(
     name="cbtools",
+    cls=CbGroup,  # one way of showing help for every command (see cli_stage.polish)
+    rich_markup_mode="rich",  # help is Rich markup: cli_stage.polish escapes it, so [x] shows
     help="Construction-robotics toolkit: every stage reads and writes MCAP logs.",
     no_args_is_help=True,
     pretty_exceptions_enable=False,
@@ -59,14 +62,27 @@ def export(log: Path = typer.Argument(..., help="An MCAP log."),
 def view(logs: list[Path] = typer.Argument(..., help="One or more MCAP logs."),
          save: Path | None = typer.Option(None, "--save", help="Write an .rrd file "
                                              "instead of opening a viewer (works headless)."),
-         force: bool = typer.Option(False, "--force", help="Overwrite an existing --save file.")):
-    """Show logs in Rerun: standard types via Rerun's MCAP loader, cbtools types by cbtools."""
+         force: bool = typer.Option(False, "--force", help="Overwrite an existing --save file."),
+         web: bool = typer.Option(False, "--web", help="Serve Rerun's web viewer on 127.0.0.1 and "
+                                  "print its URL instead of opening a window (what happens anyway "
+                                  "without a display); Ctrl-C stops it."),
+         web_port: int = typer.Option(0, "--web-port", min=0, max=65535, help="Port of the web "
+                                      "viewer; 0: 9090 when free, else any free port."),
+         serve_seconds: float | None = typer.Option(None, "--serve-seconds", min=0, hidden=True,
+                                                    envvar="CBTOOLS_VIEW_SERVE_S",
+                                                    help="Stop serving after this many seconds (tests).")):
+    """Show logs in Rerun: standard types via Rerun's MCAP loader, cbtools types by cbtools.
+
+    Opens the Rerun viewer; --web (or no display) serves the web viewer on 127.0.0.1 instead.
+    """
     from cbtools.stage import check_output
     from cbtools.view.render import view_logs
 
     if save is not None:
+        if web:
+            raise BadInput("--web and --save: choose one (--save writes a file, --web serves a viewer)")
         check_output(save, logs, force)
-    out = view_logs(logs, save)
+    out = view_logs(logs, save, web=web, web_port=web_port or None, serve_s=serve_seconds)
     if out is not None:
         typer.echo(f"wrote {out}", err=True)
 
@@ -150,6 +166,35 @@ def _register_domains() -> None:
 
 
 _register_domains()
+
+GENERIC_PANELS = {"info": "Logs", "export": "Logs", "view": "Logs", "filter": "Logs",
+                  "merge": "Logs", "run": "Pipelines", "stages": "Pipelines"}
+"""`cbtools --help` panels of the generic commands (stage commands: cli_stage.PANELS)."""
+PANEL_ORDER = ("Logs", "Pipelines", *PANELS.values())
+
+
+def _set_panels() -> None:
+    """Each command in its study's panel, the panels in PANEL_ORDER."""
+    def panel(info) -> str | None:
+        return info.rich_help_panel if isinstance(info.rich_help_panel, str) else None
+
+    for info in app.registered_commands:
+        name = info.name or info.callback.__name__.replace("_", "-")
+        if panel(info) is None:
+            info.rich_help_panel = GENERIC_PANELS.get(name)
+    for group in app.registered_groups:  # a domain's group: the panel of its commands
+        if panel(group) is None:
+            panels = {panel(c) for c in group.typer_instance.registered_commands}
+            group.rich_help_panel = panels.pop() if len(panels) == 1 else None
+
+    def rank(info) -> int:
+        p = panel(info)
+        return PANEL_ORDER.index(p) if p in PANEL_ORDER else len(PANEL_ORDER)
+
+    app.registered_commands.sort(key=rank)  # stable: within a panel, the order of registration
+
+
+_set_panels()
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -1,10 +1,10 @@
 """Stage commands derived from their config dataclasses: parameters are declared once.
 
-A stage command is its positional inputs, `-o/--output`, `--force`, `--quiet`, `--seed` where
-chance enters, and one option per config field. Each option's flag, type, default and help
-come from the field (see `cbtools.params`): the name (`pos_tol_mm` -> `--pos-tol-mm`), the
-annotation, the default, and `param(help=..., short=..., flag=...)` or else the field's
-attribute docstring. So `cbtools stages`, `--help` and the pipeline keys cannot disagree.
+A stage command is its positional inputs, `-o/--output`, the switches `--force/--no-force` and
+`--quiet/--no-quiet`, `--seed` where chance enters, and one option per config field. Each
+option's flag, type, default and help come from the field (see `cbtools.params`): the name
+(`pos_tol_mm` -> `--pos-tol-mm`), the annotation, the default, and `param(help=..., short=...,
+flag=...)` or else the field's attribute docstring. So `cbtools stages`, `--help` and the pipeline keys cannot disagree.
 
     def register(app):
         stage_command(app, "align", AlignConfig, "Align demonstrations: RDP, resample, DTW.",
@@ -30,8 +30,14 @@ from pathlib import Path
 from typing import Any
 
 import typer
+from typer._click.exceptions import UsageError  # Typer's own click (no public alias)
+from typer.core import TyperArgument, TyperCommand, TyperGroup, TyperOption
 
 from cbtools.params import _is_optional, meta_of, type_hints
+
+PANELS = {"pose": "Pose (Ch. 2)", "lfd": "LfD (Ch. 3)", "ctrl": "CTRL (Ch. 3)",
+          "twin": "Twin (Ch. 4)"}
+"""The `cbtools --help` panel of a stage command, by its config's domain (cbtools.<domain>.*)."""
 
 
 @dataclass(frozen=True)
@@ -145,6 +151,8 @@ def config_options(config: type, *, exclude: Sequence[str] = (),
                 long = f"{long}/--no-{long[2:]}"
             decls = [long] + ([meta.short] if meta.short else [])
         kw = dict(help=meta.help or docs.get(f.name, ""))
+        if meta.choices:
+            kw["metavar"] = "[" + "|".join(map(str, meta.choices)) + "]"
         kw.update(overrides.get(f.name, {}))
         decls = kw.pop("decls", decls)
         out.append(Option(f.name, annotation, typer.Option(default, *decls, **kw), f.name,
@@ -205,10 +213,10 @@ def stage_command(app: typer.Typer, stage: str, config: type, doc: str, *,
     if seed:
         parameters.append(("seed", int, typer.Option(0, "--seed", help="Seed of every random "
                                                      "choice: same seed, same log.")))
-    parameters.append(("force", bool, typer.Option(False, "--force",
+    parameters.append(("force", bool, typer.Option(False, "--force/--no-force", show_default=False,
                                                    help="Overwrite an existing output.")))
-    parameters.append(("quiet", bool, typer.Option(False, "--quiet", "-q",
-                                                   help="No progress bar.")))
+    parameters.append(("quiet", bool, typer.Option(False, "--quiet/--no-quiet", "-q",
+                                                   show_default=False, help="No progress bar.")))
 
     def command(**kwargs):
         from cbtools.cli_util import invoke
@@ -237,5 +245,130 @@ def stage_command(app: typer.Typer, stage: str, config: type, doc: str, *,
     command.__doc__ = doc
     command.stage, command.config = stage, config
     command.__name__ = (name or stage).replace("-", "_") + "_cmd"
-    app.command(name or stage)(command)
+    app.command(name or stage, cls=CbCommand, rich_help_panel=panel_of(config))(command)
     return command
+
+
+def panel_of(config: type) -> str | None:
+    """The help panel of the commands of a config class's domain (None: Typer's default)."""
+    parts = config.__module__.split(".")
+    return PANELS.get(parts[1]) if len(parts) > 1 and parts[0] == "cbtools" else None
+
+
+# --- How help reads: one convention for every command -------------------------------------
+# Typer builds its click parameters itself (no class to pass), so `polish` adjusts them once
+# the tree is built: CbGroup (the app's group class) runs it over every command below it.
+
+_TYPE_NAMES = {int: "INTEGER", float: "FLOAT", str: "TEXT", bool: "BOOLEAN"}
+_BOOL_WORDS = {"true", "false", "yes", "no", "on", "off", "1", "0"}
+"""Words that, after a switch, mean the user took it for an option with a value."""
+
+
+def _type_name(param) -> str:
+    """click's name for a parameter's type: PATH, INTEGER, FLOAT, TEXT (a list: its item's)."""
+    desc = param.type_descriptor
+    if desc.is_path:
+        return "PATH"
+    annotation = desc.annotation
+    if typing.get_origin(annotation) in (list, tuple):
+        args = [a for a in typing.get_args(annotation) if a is not ...]
+        annotation = args[0] if len(set(args)) == 1 else annotation
+        if annotation is Path:
+            return "PATH"
+    if desc.is_choice:
+        return "[" + "|".join(str(getattr(c, "value", c)) for c in desc.choices or ()) + "]"
+    return _TYPE_NAMES.get(annotation, getattr(annotation, "__name__", "TEXT").upper())
+
+
+class CbArgument(TyperArgument):
+    """A positional argument shown the click way: `INPUTS...` and `[LOG]`, not `{inputs}...`."""
+
+    __slots__ = ()  # no state of its own: `polish` may give a built one this class
+
+    def _usage_display_name(self) -> str:  # the metavar: "INPUTS..." (see `polish`)
+        return self.display_name_raw if self.required else f"[{self.display_name_raw}]"
+
+    def display_type_rich(self, ctx) -> str | None:
+        return _type_name(self)
+
+
+def _escape(text: str | None) -> str | None:
+    """Help text shown as written: `[x, y, z]` is text, not Rich markup to be swallowed."""
+    if not text:
+        return text
+    from rich.markup import escape
+
+    return escape(text)
+
+
+def polish(cmd) -> None:
+    """Help text escaped; arguments in CAPS; option types as click names them (FLOAT, PATH);
+    switches without a type (`--force`, not `--force <bool>`, which reads as taking a value).
+    Idempotent; recurses into groups."""
+    if getattr(cmd, "_cbtools_polished", False):
+        return
+    cmd._cbtools_polished = True
+    if type(cmd) is TyperCommand:  # the same command and state; only its help and errors differ
+        cmd.__class__ = CbCommand
+    elif type(cmd) is TyperGroup:
+        cmd.__class__ = CbGroup
+    cmd.help = _escape(cmd.help)
+    cmd.short_help = _escape(cmd.short_help)
+    for p in cmd.params:
+        p.help = _escape(getattr(p, "help", None))
+        if type(p) is TyperArgument:
+            p.__class__ = CbArgument
+            if p.metavar is None:
+                p.metavar = p.name.upper() + ("..." if p.nargs != 1 else "")
+        elif isinstance(p, TyperOption) and p.metavar is None:
+            p.metavar = "" if p.is_flag or p.count else _type_name(p)
+    for sub in getattr(cmd, "commands", {}).values():
+        polish(sub)
+
+
+def _switch_help(opt):
+    if opt is not None and opt.metavar is None:
+        opt.metavar = ""  # `-h, --help`, a switch like the others
+    return opt
+
+
+class CbCommand(TyperCommand):
+    """A command whose switches refuse a value in words: `--force true` is a usage error
+    saying so (not 'unexpected extra argument', nor an input file named 'true').
+    Every command of the app is one (`polish` makes Typer's plain ones so)."""
+
+    __slots__ = ()  # no state of its own: `polish` may give a built one this class
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        polish(self)
+
+    def get_help_option(self, ctx):
+        return _switch_help(super().get_help_option(ctx))
+
+    def parse_args(self, ctx, args: list[str]) -> list[str]:
+        switches = {o: p for p in self.params if isinstance(p, TyperOption) and p.is_flag
+                    and not p.count for o in (*p.opts, *p.secondary_opts)}
+        for opt, word in itertools.pairwise(args):
+            if opt == "--":
+                break
+            p = switches.get(opt)
+            if p is not None and word.lower() in _BOOL_WORDS and not Path(word).exists():
+                other = p.secondary_opts if opt in p.opts else p.opts
+                instead = f"{opt} (or {other[0]})" if other else opt
+                raise UsageError(f"{opt} is a switch and takes no value: write {instead}, "
+                                 f"not '{opt} {word}'.", ctx=ctx)
+        return super().parse_args(ctx, args)
+
+
+class CbGroup(TyperGroup):
+    """The app's group: every command below it reads the same way (see `polish`)."""
+
+    __slots__ = ()  # no state of its own: `polish` may give a built one this class
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        polish(self)
+
+    def get_help_option(self, ctx):
+        return _switch_help(super().get_help_option(ctx))

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import re
-import sys
 from collections.abc import Sequence
 from datetime import datetime
 from pathlib import Path
@@ -15,10 +14,10 @@ from cbtools.errors import BadInput
 
 def invoke(stage: str, inputs: Sequence[Path], output: Path, params: dict[str, Any], *,
            force: bool = False, seed: int | None = None, quiet: bool = False) -> dict:
-    """Run `stage` from a command: the same path as the pipeline runner."""
+    """Run `stage` from a command: the same path as the pipeline runner. Progress goes to
+    stderr, a live bar on a terminal and a line every 30 s into a file (cbtools/pipeline/progress.py)."""
     from cbtools.stage import run_stage
 
-    quiet = quiet or not sys.stderr.isatty()
     return run_stage(stage, inputs, output, params, force=force, seed=seed, quiet=quiet)
 
 

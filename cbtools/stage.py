@@ -144,17 +144,18 @@ class StageContext:
         self.writers.append(w)
         return w
 
-    def progress(self, iterable: Iterable, total: int | None = None,
-                 description: str = "") -> Iterable:
-        """A rich progress bar on stderr (silent with --quiet or when not a terminal)."""
-        if self.quiet:
-            yield from iterable
-            return
-        from rich.console import Console
-        from rich.progress import track
+    def progress(self, iterable: Iterable, total: int | None = None, description: str = "", *,
+                 unit: str = "", postfix: Callable[[], Any] | None = None) -> Iterable:
+        """`iterable` with its progress on stderr, named '<stage>: <description>' (or the plural
+        `unit`): a live bar with a rate-based ETA on a terminal, else a plain line at most every
+        30 s ($CBTOOLS_PROGRESS_S) and, after one, a last at the end; silent with --quiet.
+        `postfix` (a callable returning a dict such as {"loss": 0.12}, read as each line is
+        drawn) or the returned iterable's `set_postfix(loss=...)` adds the figures of the
+        moment. See cbtools/pipeline/progress.py."""
+        from cbtools.pipeline.progress import track
 
-        yield from track(iterable, total=total, description=description or self.spec.name,
-                         console=Console(stderr=True), transient=True)
+        return track(iterable, self.spec.name, description, total, unit=unit, quiet=self.quiet,
+                     postfix=postfix)
 
 
 def version_string(spec: StageSpec) -> str:

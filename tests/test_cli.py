@@ -96,3 +96,27 @@ def test_help_is_fast_and_does_not_import_torch():
             "assert 'pybullet' not in sys.modules\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
+
+
+def test_help_groups_the_commands_by_study(cli):
+    """`cbtools --help`: the generic commands, then one panel per study, in the thesis' order."""
+    r = cli("--help", env={"COLUMNS": "120", "NO_COLOR": "1"})
+    assert r.returncode == 0, r.stderr
+    panels = [ln.split("─ ", 1)[1].split(" ─", 1)[0] for ln in r.stdout.splitlines()
+              if ln.startswith("╭─ ")]
+    assert panels == ["Options", "Logs", "Pipelines", "Pose (Ch. 2)", "LfD (Ch. 3)",
+                      "CTRL (Ch. 3)", "Twin (Ch. 4)"], panels
+    members: dict[str, list[str]] = {}
+    panel = None
+    for ln in r.stdout.splitlines():
+        if ln.startswith("╭─ "):
+            panel = ln.split("─ ", 1)[1].split(" ─", 1)[0]
+        elif ln.startswith("│ ") and ln[2] != " ":
+            members.setdefault(panel, []).append(ln[2:].split()[0])
+    assert members["Logs"] == ["info", "export", "view", "filter", "merge"]
+    assert members["Pipelines"] == ["run", "stages"]
+    assert {"annotate", "train-2d", "fuse"} <= set(members["Pose (Ch. 2)"])
+    assert {"align", "gc", "lfd-experiment"} <= set(members["LfD (Ch. 3)"])
+    assert {"train-ctrl", "run-ctrl"} <= set(members["CTRL (Ch. 3)"])
+    assert members["Twin (Ch. 4)"] == ["twin"]
+    assert "<bool>" not in r.stdout

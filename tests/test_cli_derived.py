@@ -31,7 +31,10 @@ def test_every_flag_users_had_is_unchanged(now, command):
     for before in BEFORE[command]:
         p = current.get(before["name"])
         assert p is not None, f"{command}: {before['opts']} is gone"
-        assert p == before, f"{command} {before['opts']}: was {before}, now {p}"
+        # A switch may gain its negative (--force -> --force/--no-force); nothing else changes.
+        assert set(before["secondary"]) <= set(p["secondary"]), f"{command}: {before['opts']}"
+        assert {**p, "secondary": before["secondary"]} == before, \
+            f"{command} {before['opts']}: was {before}, now {p}"
 
 
 def _stage_commands():
@@ -114,3 +117,87 @@ def test_pipeline_keys_are_checked_like_flags(tmp_path):
                  '[stage.params]\ninclude = "/tf"\n')
     with pytest.raises(BadInput, match=r"include: expected a list, got the string '/tf'"):
         run_file(p, tmp_path / "out", quiet=True)
+
+
+# --- Help a user reads once (issue 23) ------------------------------------------------------
+
+def _help(*args: str) -> str:
+    """`cbtools ARGS --help` as printed, unwrapped (in-process: 40 commands in a second)."""
+    from typer.testing import CliRunner
+
+    from cbtools.cli import app
+
+    r = CliRunner().invoke(app, [*args, "--help"],
+                           env={"TERMINAL_WIDTH": "2000", "COLUMNS": "2000", "NO_COLOR": "1"})
+    assert r.exit_code == 0, r.output
+    return r.output
+
+
+def _all_commands():
+    """(command path, callback) of every command, as declared (help texts unescaped)."""
+    from cbtools.cli import app
+
+    def walk(group, prefix):
+        for info in group.registered_commands:
+            yield prefix + [info.name or info.callback.__name__.replace("_", "-")], info.callback
+        for sub in group.registered_groups:
+            yield from walk(sub.typer_instance, prefix + [sub.name])
+
+    return list(walk(app, []))
+
+
+def _norm(text: str) -> str:
+    return " ".join(text.replace("│", " ").split())
+
+
+def test_help_shows_every_help_text_as_written():
+    """What the source says is what --help shows: `[x, y, z, rot_scale * q]` and
+    `mqtt://[user@]host` are text, not Rich markup that swallows them."""
+    import inspect
+
+    commands = _all_commands()
+    assert len(commands) >= 35
+    for path, cb in commands:
+        shown = _norm(_help(*path))
+        first = inspect.getdoc(cb).split("\n\n")[0]
+        assert _norm(first) in shown, (path, first)
+        for p in inspect.signature(cb).parameters.values():
+            text = getattr(p.default, "help", None)
+            if text and not getattr(p.default, "hidden", False):
+                assert _norm(text) in shown, (path, p.name, text)
+    assert "[x, y, z, rot_scale * q]" in _help("align")
+    assert "mqtt://[user@]host[:port]" in _help("twin", "run")
+
+
+def test_switches_read_as_switches_and_refuse_a_value(cli, tmp_path):
+    align = _help("align")
+    for line in ("--force --no-force Overwrite an existing output.",
+                 "--quiet -q --no-quiet No progress bar."):
+        assert line in _norm(align), align
+    assert "<bool>" not in align and "BOOLEAN" not in align
+    assert "--passthrough --no-passthrough Copy every input message" in _norm(_help("annotate"))
+    for args in (["align", ROOT / "fixtures" / "log" / "standard.mcap"],
+                 ["annotate", ROOT / "fixtures" / "log" / "standard.mcap"]):
+        out = tmp_path / "x.mcap"
+        r = cli(*args, "-o", out, "--force", "true", env={"COLUMNS": "300", "NO_COLOR": "1"})
+        assert r.returncode == 2, r.stderr
+        assert "--force is a switch and takes no value: write --force (or --no-force), " \
+               "not '--force true'." in _norm(r.stderr), r.stderr
+        assert not out.exists()
+
+
+def test_metavars_are_click_style_caps():
+    import re
+
+    align = _help("align")
+    assert "Usage: cbtools align [OPTIONS] INPUTS..." in align
+    assert "INPUTS... PATH Demonstration logs" in _norm(align)
+    assert "--epsilon FLOAT RDP tolerance" in _norm(align)
+    assert "--n INTEGER Points per aligned" in _norm(align)
+    assert "--output -o PATH Output MCAP log." in _norm(align)
+    assert "Usage: cbtools info [OPTIONS] LOG" in _help("info")
+    assert "--cell [realistic|simple] Cell model" in _norm(_help("collect-demos"))
+    for path, _ in _all_commands():
+        shown = _help(*path)
+        assert not re.search(r"<(bool|int|float|str|path|list\[)", shown), (path, shown)
+        assert not re.search(r"\{[a-z_]+\}", shown.split("\n\n")[0] + shown), path

@@ -15,8 +15,28 @@ from cbtools.lfd.reproduce.config import RefineConfig, ReproduceConfig
 
 def _warn_unreachable(figures: dict, kwargs: dict) -> None:
     if figures.get("unreachable"):
-        typer.echo(f"warning: {figures['unreachable']} waypoint(s) unreachable; see "
-                   f"*/ik_unreachable in {kwargs['output']}", err=True)
+        why = []
+        if figures.get("out_of_reach"):
+            why.append(f"{figures['out_of_reach']} out of reach (more than {figures['reach_m']:g} m "
+                       f"from the robot's base)")
+        if figures.get("not_converged"):
+            why.append(f"{figures['not_converged']} not converged (within reach, no joint solution "
+                       f"within --pos-tol-mm / --rot-tol-deg)")
+        at = f" ({figures['unreachable_at']})" if figures.get("unreachable_at") else ""
+        typer.echo(f"warning: {figures['unreachable']} of {figures['waypoints']} waypoint(s) "
+                   f"unreachable{at}" + (f": {', '.join(why)}" if why else "")
+                   + f"; see */ik_unreachable in {kwargs['output']}", err=True)
+
+
+def _align_summary(figures: dict, kwargs: dict) -> None:
+    if kwargs.get("quiet"):
+        return
+    capped = figures.get("key_points_capped") or 0
+    typer.echo(f"align: {figures['demos']} demonstrations, {figures['n']} points each, "
+               f"{figures['key_points']} key points (RDP within {figures['tolerance_mm']:g} mm"
+               + (f", {figures['key_points_dropped']} dropped in {capped} capped demo(s)" if capped else "")
+               + f"), reference {figures['reference']}; aligned demos within "
+               f"{figures['spread_mm']:g} mm of their mean -> {kwargs['output']}", err=True)
 
 
 def _print_figures(figures: dict, kwargs: dict) -> None:
@@ -48,7 +68,8 @@ def register(app: typer.Typer) -> None:
     stage_command(app, "align", AlignConfig,
                   "Align demonstrations: RDP -> resample to n (key points kept) -> "
                   "multivariate DTW.",
-                  inputs=Args.many("inputs", "Demonstration logs (one or more)."))
+                  inputs=Args.many("inputs", "Demonstration logs (one or more)."),
+                  after=_align_summary)
     stage_command(app, "gc", GCConfig,
                   "Generalized cylinder: directrix, frames, cross-sections, insertion point, "
                   "critical orientations.",

@@ -138,13 +138,14 @@ class Executor:
         self.stage, self.seed, self.quiet = stage or "stage", seed, quiet
 
     def map(self, fn: Callable, shards: Sequence, *, shared: tuple = (), bar: bool = True,
-            passthrough: tuple = ()) -> Iterator:
+            passthrough: tuple = (), sizes: Sequence[int] | None = None, unit: str = "shard") -> Iterator:
         """fn((shard, *shared)) (or fn(shard)) for each shard, results in shard order. A shard that raises stops the
         map with ShardFailed (exit 1) naming it; a CbtoolsError or a `passthrough` type is
-        raised as it was. `bar`: one progress bar over the shards (unless quiet)."""
+        raised as it was. `bar`: one progress display over the shards (unless quiet), counting
+        shards, or with `sizes` (the work in each shard) that work in `unit`s ('trial')."""
         n = len(shards)
         run = self._run(fn, tuple(shared), list(shards), tuple(passthrough))
-        results = _progress(run, n, self.stage) if bar and not self.quiet and n > 1 else run
+        results = _progress(run, self.stage, sizes, unit, n) if bar and not self.quiet and n > 1 else run
         try:
             for result in results:
                 if isinstance(result, _Failure):
@@ -165,15 +166,17 @@ class Executor:
                           f"executor: {f.kind}: {f.message}")
 
 
-def _progress(results: Iterator, n: int, stage: str) -> Iterator:
-    from rich.console import Console
-    from rich.progress import track
+def _progress(results: Iterator, stage: str, sizes: Sequence[int] | None, unit: str, n: int) -> Iterator:
+    """The shards' progress ('stage: trials k/N'), its ETA from the rate work completes at
+    (cbtools.pipeline.progress, the display every stage uses)."""
+    from cbtools.pipeline.progress import Progress, label
 
-    console = Console(stderr=True)
-    if not console.is_terminal:
-        yield from results
-        return
-    yield from track(results, total=n, description=f"{stage} (shards)", console=console, transient=True)
+    sizes = [1] * n if sizes is None or len(sizes) != n else [max(0, int(s)) for s in sizes]
+    with Progress(label(stage, "", unit or "shard"), sum(sizes), unit=unit or "shard") as p:
+        p.begin()
+        for k, result in enumerate(results):
+            yield result
+            p.update(sizes[k])
 
 
 class LocalExecutor(Executor):

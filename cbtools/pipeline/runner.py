@@ -128,22 +128,64 @@ def run_pipeline(pipeline: Pipeline, out: Path, *, force: bool = False,
     out = Path(out)
     cache_dir = prepare_out(out)
     if executor == "ray":
-        return run_on_ray(pipeline, out, cache_dir, force=force, ray_address=ray_address)
+        return run_on_ray(pipeline, out, cache_dir, force=force, ray_address=ray_address, quiet=quiet)
     outputs: dict[str, Path] = {}
     runs: list[StageRun] = []
-    for entry in pipeline.stages:
+    lines = StageLines(len(pipeline.stages), quiet)
+    for k, entry in enumerate(pipeline.stages):
         step = prepare_stage(pipeline, entry, out, cache_dir, outputs, force)
         if isinstance(step, StageRun):
             runs.append(step)
+            lines.ended(k, step)
             continue
+        lines.started(k, entry)
         started = time.time()
         try:
             figures = run_stage(entry.command, step.inputs, step.output, entry.params,
                                 force=step.ours or force, seed=entry.seed, quiet=quiet)
         except CbtoolsError as exc:
+            lines.failed(k, entry, time.time() - started)
             raise type(exc)(f"stage '{entry.name}' ({entry.command}): {exc}") from None
         runs.append(finish_stage(entry, step, figures, started, time.time()))
+        lines.ended(k, runs[-1])
     return runs
+
+
+class StageLines:
+    """One line on stderr as each stage starts and one as it ends (or is found cached), with
+    its seconds and headline figures: the same on a terminal and in a log file."""
+
+    def __init__(self, n: int, quiet: bool = False, stream=None):
+        self.n, self.quiet, self.stream = n, quiet, stream
+
+    def _print(self, k: int, text: str) -> None:
+        import sys
+
+        if not self.quiet:
+            print(f"[{k + 1}/{self.n}] {text}", file=self.stream or sys.stderr, flush=True)
+
+    def started(self, k: int, entry: StageEntry) -> None:
+        self._print(k, f"{entry.name} ({entry.command}) started")
+
+    def failed(self, k: int, entry: StageEntry, seconds: float) -> None:
+        from cbtools.pipeline.progress import fmt_duration
+
+        self._print(k, f"{entry.name} ({entry.command}) failed after {fmt_duration(seconds)}")
+
+    def ended(self, k: int, run: StageRun) -> None:
+        from cbtools.pipeline.progress import fmt_duration
+
+        what = "cached" if run.status == "cached" else f"done in {fmt_duration(run.seconds)}"
+        figures = figures_text(run.figures)
+        self._print(k, f"{run.name} ({run.command}) {what}" + (f": {figures}" if figures else ""))
+
+
+def figures_text(figures: dict, limit: int = 300) -> str:
+    """'k=v, k=v' of the headline figures (no report), one line of at most `limit` characters."""
+    text = ", ".join(f"{k}={_fmt(v)}" for k, v in figures.items() if k != "report")
+    if not text.isprintable():  # a name read from a log: escapes, never a newline or a terminal code
+        text = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 @dataclass
@@ -195,7 +237,7 @@ def finish_stage(entry: StageEntry, step: Step, figures: dict, started: float, e
 
 # -- concurrent stages on Ray ----------------------------------------------------------------
 def run_on_ray(pipeline: Pipeline, out: Path, cache_dir: Path, *, force: bool = False,
-               ray_address: str = "") -> list[StageRun]:
+               ray_address: str = "", quiet: bool = False) -> list[StageRun]:
     """Each stage a Ray task on this machine's node (stages read and write files in `out`),
     started when the stages it reads have finished; a fan-out stage's shards go anywhere in the
     cluster. The summary keeps the pipeline's order. A failing stage cancels the others."""
@@ -210,6 +252,8 @@ def run_on_ray(pipeline: Pipeline, out: Path, cache_dir: Path, *, force: bool = 
     outputs: dict[str, Path] = {}
     runs: dict[str, StageRun] = {}
     running: dict = {}      # ObjectRef -> (entry, step)
+    lines = StageLines(len(pipeline.stages), quiet)
+    index = {e.name: k for k, e in enumerate(pipeline.stages)}
     try:
         while len(runs) < len(pipeline.stages):
             busy = {e.name for e, _ in running.values()}
@@ -219,7 +263,9 @@ def run_on_ray(pipeline: Pipeline, out: Path, cache_dir: Path, *, force: bool = 
                 step = prepare_stage(pipeline, entry, out, cache_dir, outputs, force)
                 if isinstance(step, StageRun):
                     runs[entry.name] = step
+                    lines.ended(index[entry.name], step)
                     continue
+                lines.started(index[entry.name], entry)
                 ref = task.remote(entry.command, step.inputs, step.output, _on_ray(entry),
                                   step.ours or force, entry.seed, os.getcwd())
                 running[ref] = (entry, step)
@@ -230,8 +276,10 @@ def run_on_ray(pipeline: Pipeline, out: Path, cache_dir: Path, *, force: bool = 
             res = ray.get(ref)
             if "error" in res:
                 exc = res["error"]
+                lines.failed(index[entry.name], entry, res["ended"] - res["started"])
                 raise type(exc)(f"stage '{entry.name}' ({entry.command}): {exc}")
             runs[entry.name] = finish_stage(entry, step, res["figures"], res["started"], res["ended"])
+            lines.ended(index[entry.name], runs[entry.name])
     finally:  # a failure or Ctrl-C: the other stages stop and remove their temporary files
         for ref in running:
             ray.cancel(ref, force=False)
@@ -263,7 +311,7 @@ def _stage_task(command: str, inputs: list, output: Path, params: dict, force: b
     try:
         figures = run_stage(command, inputs, output, params, force=force, seed=seed, quiet=True)
     except CbtoolsError as exc:
-        return {"error": exc}
+        return {"error": exc, "started": started, "ended": time.time()}
     finally:
         os.chdir(before)
     return {"figures": figures, "started": started, "ended": time.time()}

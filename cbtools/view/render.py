@@ -12,13 +12,18 @@ from cbtools.view.registry import TIMELINE, applies, blueprint_for, finishers_fo
 
 
 def view_logs(paths: Sequence[Path], save: Path | None = None, *,
-              application_id: str = "cbtools", play_s: float | None = None) -> Path | None:
+              application_id: str = "cbtools", play_s: float | None = None, web: bool = False,
+              web_port: int | None = None, serve_s: float | None = None) -> Path | None:
     """Standard channels through Rerun's MCAP loader, cbtools types through the renderers.
 
-    Returns the .rrd path when saving; otherwise spawns (or connects to) a viewer. Opened,
-    the recording plays through in about `play_s` seconds (PLAY_S by default).
+    Returns the .rrd path when saving; otherwise spawns (or connects to) the native viewer,
+    or, with `web` or without a display, serves the web viewer on 127.0.0.1 (its URL printed)
+    until Ctrl-C or `serve_s` seconds (cbtools.view.viewer). Opened, the recording plays
+    through in about `play_s` seconds (PLAY_S by default).
     """
     import rerun as rr
+
+    from cbtools.view import viewer
 
     renderers = load_renderers()
     readers: list[LogReader] = []
@@ -41,10 +46,11 @@ def view_logs(paths: Sequence[Path], save: Path | None = None, *,
     try:
         with staged as tmp:
             rec = rr.RecordingStream(application_id)
+            served = None
             if tmp is not None:
                 rec.save(tmp)
             else:
-                rec.spawn()
+                served = viewer.open_viewer(rec, web=web, web_port=web_port)
             # The layout first (a viewer applies it as the recording opens): made from what a
             # dry pass over the first messages of each drawn topic would draw.
             reset_state()
@@ -58,9 +64,20 @@ def view_logs(paths: Sequence[Path], save: Path | None = None, *,
                 rec.log_file_from_path(reader.path)
                 _draw(reader, renderers, proxy)
             reset_state()
-            rec.flush()
+            try:
+                rec.flush()
+            except RuntimeError as exc:  # the viewer went away (closed, or died) mid-recording
+                if tmp is not None:
+                    raise
+                from cbtools.errors import CbtoolsError
+
+                first = (str(exc).strip().splitlines() or [""])[0]
+                raise CbtoolsError(f"the Rerun viewer stopped taking the recording ({first}); "
+                                   "try --web, or --save FILE.rrd") from None
             if tmp is not None:
                 rec.disconnect()
+            if served is not None:
+                viewer.serve_until_stopped(served, serve_s)
         return save
     except BaseException as exc:
         _exit_if_stuck(exc)

@@ -114,3 +114,85 @@ def test_config_validation():
         ik.IKConfig(robot="kr9")
     with pytest.raises(ValueError):
         ik.IKConfig(pos_tol=0)
+
+
+# -- bounded on unreachable input (issue 23) ---------------------------------------------------
+def _expert_tool(n=1500):
+    d = expert.expert_demo(C.site((2, 0)), None, np.random.default_rng(2))
+    return C.tool_from_tile(d.poses[np.linspace(0, len(d.poses) - 1, n).round().astype(int)])
+
+
+@pytest.mark.parametrize("robot", robots.ROBOTS)
+def test_reach_bound_is_never_exceeded(robot):
+    # the early exit refuses a waypoint only beyond the bound: no configuration gets there
+    s = ik.IKSolver(ik.IKConfig(robot=robot))
+    lo, hi, _ = robots.joint_limits(robot)
+    qs = np.random.default_rng(3).uniform(lo, hi, size=(4000, len(lo)))
+    qs[:8] = np.clip(robots.home_position(robot), lo, hi)
+    dist = np.linalg.norm(s.fk(qs)[:, :3], axis=1)
+    assert dist.max() <= s.reach
+
+
+def test_reachable_trajectory_takes_no_early_exit(solver):
+    res = solver.solve(_expert_tool(300))
+    assert res.reachable.all() and not res.out_of_reach.any()
+
+
+@pytest.mark.parametrize("dx, beyond", [(5.0, 1500), (1.8, None)])
+def test_1500_unreachable_waypoints_finish_early_and_all_are_reported(solver, dx, beyond):
+    tool = _expert_tool()
+    solver.solve(tool)
+    reachable_work = solver.work
+    far = tool.copy()
+    far[:, 0] += dx
+    res = solver.solve(far)
+    assert not res.reachable.any() and len(res.unreachable_indices) == 1500
+    dist = np.linalg.norm(far[:, :3], axis=1)
+    np.testing.assert_array_equal(res.out_of_reach, dist > solver.reach + solver.cfg.pos_tol)
+    if beyond is not None:
+        assert res.out_of_reach.sum() == beyond
+    else:                     # 1.8 m: some within the bound, given up on by the stalled polish
+        assert 0 < res.out_of_reach.sum() < 1500
+    # the early exits: no more solver steps than a reachable trajectory (the full polish of
+    # 1,500 waypoints alone would be 200 steps each)
+    assert solver.work <= max(reachable_work, 15 * 1500)
+    lo, hi, _ = robots.joint_limits("kr120")
+    assert np.all(res.q >= lo - 1e-12) and np.all(res.q <= hi + 1e-12)
+    assert np.all(res.pos_err[res.out_of_reach] > dist[res.out_of_reach] - solver.reach - 1e-9)
+
+
+def test_index_ranges():
+    from cbtools.lfd.execution.stages import index_ranges
+
+    assert index_ranges(np.arange(1500)) == "waypoints 0-1499"
+    assert index_ranges([7]) == "waypoint 7"
+    assert index_ranges([0, 1, 2, 5, 9, 10]) == "waypoints 0-2, 5, 9-10"
+    assert index_ranges([0, 2, 4, 6, 8, 10]) == "waypoints 0, 2, 4, 6 and 2 more run(s)"
+
+
+def test_ik_command_reports_1500_unreachable_waypoints_in_one_sentence(cli, tmp_path):
+    from cbtools.lfd.demos.logio import pose_msg
+    from cbtools.log import LogReader, LogWriter
+
+    d = expert.expert_demo(C.site((2, 0)), None, np.random.default_rng(2))
+    tile = d.poses[np.linspace(0, len(d.poses) - 1, 1500).round().astype(int)].copy()
+    tile[:, 0] += 1.8
+    src, out = tmp_path / "far.mcap", tmp_path / "joints.mcap"
+    with LogWriter(src) as w:
+        for k, p in enumerate(tile):
+            w.write("/trajectory/ee_pose", "geometry_msgs/msg/PoseStamped", pose_msg(k * 10_000_000, p),
+                    log_time_ns=k * 10_000_000)
+    r = cli("ik", src, "-o", out, "-q")
+    assert r.returncode == 0, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stderr
+    assert lines[0].startswith("warning: 1500 of 1500 waypoint(s) unreachable (/trajectory/ee_pose "
+                               "waypoints 0-1499): ")
+    assert " out of reach (more than 3.323 m from the robot's base), " in lines[0]
+    assert " not converged (within reach, " in lines[0]
+    with LogReader(out) as rd:
+        assert rd.require("/trajectory/ik_unreachable").count == 1500
+        assert rd.require("/trajectory/joint_states").count == 1500
+        texts = [m.msg.data for m in rd.messages("/trajectory/ik_unreachable")]
+    assert texts[0].startswith("waypoint 0: ")
+    assert {t.split(": ")[1].split(";")[0].split(" (")[0] for t in texts} == {"out of reach", "not converged"}

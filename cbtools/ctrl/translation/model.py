@@ -342,7 +342,8 @@ def train(videos: Sequence[Video], cfg, seed: int = 0,
     count = 0
     steps = range(1, cfg.iterations + 1)
     if progress is not None:
-        steps = progress(steps, total=cfg.iterations, description="train-ctrl")
+        steps = progress(steps, total=cfg.iterations, description="train-ctrl", unit="iteration",
+                         postfix=lambda: {k: history[-1][k] for k in ("loss", "val_loss")} if history else {})
     t0 = time.perf_counter()
     train_time = 0.0
     for it in steps:

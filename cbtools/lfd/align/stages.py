@@ -34,9 +34,12 @@ def align_stage(ctx: StageContext, cfg: AlignConfig) -> dict:
             for name, demo in zip(d.names, res.aligned):
                 w.write(G.aligned_topic(name), G.POSE_TYPE, G.pose_msg(demo[k], d.frame_id, t[k]),
                         log_time_ns=int(t[k]))
+    pos = np.stack([demo[:, :3] for demo in res.aligned])
     return {"demos": len(d.names), "n": cfg.n, "reference": d.names[res.reference],
             "key_points": int(sum(len(k) for k in res.keypoints)),
             # demos whose RDP key points were capped at n (the most significant kept)
             "key_points_capped": int((res.keypoints_dropped > 0).sum()),
             "key_points_dropped": int(res.keypoints_dropped.sum()),
-            "tolerance_mm": round(float(res.tolerance.max()) * 1e3, 3)}
+            "tolerance_mm": round(float(res.tolerance.max()) * 1e3, 3),
+            # how far apart the aligned demos are: largest distance of one from their mean
+            "spread_mm": round(float(np.linalg.norm(pos - pos.mean(0), axis=-1).max()) * 1e3, 3)}

@@ -8,6 +8,7 @@ checked to be in one frame (align, gc, refine). Topic names: `cbtools.lfd.names`
 
 from __future__ import annotations
 
+import fnmatch
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,12 +33,22 @@ class Demos:
 
 
 def load_demos(paths: list[Path], pattern: str, what: str = "demonstration",
-               min_count: int = 2) -> Demos:
+               min_count: int = 2, unaligned: bool = False,
+               flag: str = "--topic") -> Demos:
     """PoseStamped channels matching ``pattern`` in every file; a file with no match but a
-    single PoseStamped channel is one demo named after the file."""
+    single PoseStamped channel is one demo named after the file.
+
+    Too few: BadInput listing the PoseStamped topics the inputs do have and the ``--topic``
+    glob that selects them (`suggest_glob`; ``flag``: the option that takes it), or, with
+    none, the topics and types there are. ``unaligned``: the caller wants aligned
+    demonstrations (gc): other PoseStamped topics are taken for unaligned ones and
+    `cbtools align` is named first."""
     names, sources, poses, times, frames = [], [], [], [], {}
+    present: dict[str, tuple[str, int | None]] = {}   # every topic of the inputs: (type, count)
     for path in paths:
         with LogReader(path) as r:
+            for c in r.channels():
+                present.setdefault(c.topic, (c.schema, c.count))
             chans = [c for c in r.channels() if c.schema == N.POSE_TYPE]
             matching = set(r.topics(pattern))
             wrong = [c for c in r.channels() if c.topic in matching and c.schema != N.POSE_TYPE]
@@ -67,7 +78,8 @@ def load_demos(paths: list[Path], pattern: str, what: str = "demonstration",
     if len(poses) < min_count:
         found = ", ".join(sources) or "none"
         raise BadInput(f"{', '.join(map(str, paths))}: need at least {min_count} {what}(s) "
-                       f"(PoseStamped topics matching '{pattern}'), found {len(poses)}: {found}")
+                       f"(PoseStamped topics matching '{pattern}'), found {len(poses)}: {found}"
+                       + _topic_hint(paths, present, pattern, unaligned, flag))
     first_src, first = next(iter(frames.items()))
     for src, fid in frames.items():
         if fid != first:
@@ -92,3 +104,77 @@ def read_poses(path, topic: str) -> tuple[np.ndarray, np.ndarray, str]:
 def pose_topics(path, pattern: str) -> list[str]:
     with LogReader(path) as r:
         return [t for t in r.topics(pattern) if r.require(t).schema == N.POSE_TYPE]
+
+
+MAX_LISTED = 6
+"""Topics an error message names before it says 'and N more'."""
+
+
+def _listed(items: list[str]) -> str:
+    more = len(items) - MAX_LISTED
+    return ", ".join(items[:MAX_LISTED]) + (f" and {more} more" if more > 0 else "")
+
+
+def _varying(parts: list[str]) -> str:
+    """One glob for strings (no '/'): the common prefix and suffix around '*'."""
+    if len(set(parts)) == 1:
+        return parts[0]
+    pre = _common_prefix(parts)
+    suf = _common_prefix([p[len(pre):][::-1] for p in parts])[::-1]
+    return f"{pre}*{suf}"
+
+
+def _common_prefix(items: list[str]) -> str:
+    lo, hi = min(items), max(items)
+    k = 0
+    while k < min(len(lo), len(hi)) and lo[k] == hi[k]:
+        k += 1
+    return lo[:k]
+
+
+def suggest_glob(topics: list[str], avoid: list[str] = ()) -> str | None:
+    """A glob (anchored, `fnmatch.fnmatchcase` as `LogReader.topics`) matching every one of
+    ``topics`` and none of ``avoid``: name segment by segment with '*' for the varying part
+    ('/demo1/pose', '/demo2/pose' -> '/demo*/pose'), else one common prefix and suffix;
+    None when neither does."""
+    topics = sorted(set(topics))
+    if not topics:
+        return None
+    candidates = []
+    split = [t.split("/") for t in topics]
+    if len({len(p) for p in split}) == 1:
+        candidates.append("/".join(_varying(list(seg)) for seg in zip(*split)))
+    candidates.append(_varying(topics))
+    for glob in candidates:
+        glob = glob.replace("**", "*")
+        if (all(fnmatch.fnmatchcase(t, glob) for t in topics)
+                and not any(fnmatch.fnmatchcase(t, glob) for t in avoid)):
+            return glob
+    return None
+
+
+def _topic_hint(paths: list[Path], present: dict[str, tuple[str, int | None]], pattern: str,
+                unaligned: bool, flag: str) -> str:
+    """The end of `load_demos`' too-few sentence: what the inputs hold instead."""
+    pose = [t for t, (ty, _) in sorted(present.items()) if ty == N.POSE_TYPE
+            and not fnmatch.fnmatchcase(t, pattern)]
+    if not present:
+        return "; the input has no topics at all"
+    if not pose:
+        if any(ty == N.POSE_TYPE for ty, _ in present.values()):
+            return ""
+        there = _listed([f"{t} ({ty})" for t, (ty, _) in sorted(present.items())])
+        return f"; the input has no {N.POSE_TYPE} topic at all, only {there}"
+    glob = suggest_glob(pose, [t for t, (ty, _) in present.items() if ty != N.POSE_TYPE])
+    select = (f"{flag} '{glob}'" if glob else f"a {flag} glob (no single one selects them all "
+              "and nothing else)")
+    counts = {present[t][1] for t in pose}
+    if unaligned:
+        same = len(counts) == 1 and None not in counts
+        default = all(fnmatch.fnmatchcase(t, N.DEMO_GLOB) for t in pose)
+        topic = f" --topic '{glob}'" if glob and not default else ""
+        return (f"; the PoseStamped topics there ({_listed(pose)}) look like unaligned "
+                f"demonstrations: run `cbtools align {' '.join(map(str, paths))}{topic} -o aligned.mcap` "
+                f"first and gc on aligned.mcap"
+                + (f" (or, if they are aligned already, select them with {select})" if same else ""))
+    return f"; the PoseStamped topics there are {_listed(pose)}: select them with {select}"

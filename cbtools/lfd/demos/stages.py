@@ -26,14 +26,14 @@ def collect_stage(ctx: StageContext, cfg: CollectConfig) -> dict:
     start = K.start_point(cfg.start) if cfg.start else None
     rng = np.random.default_rng(ctx.seed if ctx.seed is not None else 0)
     demos, t0 = [], 0
-    for target in K.parse_cells(cfg.targets):
+    jobs = [(target, k) for target in K.parse_cells(cfg.targets) for k in range(cfg.per_target)]
+    for target, k in ctx.progress(jobs, description="demonstrations", unit="demo"):
         cell = K.scene(target, cfg.ducts, cfg.cell)
-        for k in range(cfg.per_target):
-            s = start if start is not None else nominal_start(cell) + rng.normal(0.0, style.start_spread_m, 3)
-            name = f"cell{target[0]}_{target[1]}_{k}".replace("-", "m")
-            d = expert_demo(cell, s, rng, style, name=name, t0_ns=t0)
-            demos.append(d)
-            t0 = int(d.t_ns[-1]) + 5_000_000_000
+        s = start if start is not None else nominal_start(cell) + rng.normal(0.0, style.start_spread_m, 3)
+        name = f"cell{target[0]}_{target[1]}_{k}".replace("-", "m")
+        d = expert_demo(cell, s, rng, style, name=name, t0_ns=t0)
+        demos.append(d)
+        t0 = int(d.t_ns[-1]) + 5_000_000_000
     with ctx.writer() as w:
         for d in ctx.progress(demos, description="writing demonstrations"):
             topic = N.DEMO_TOPIC.format(name=d.name)

@@ -252,7 +252,8 @@ def evaluate_trials(trials: list[Trial], cfg: EvalConfig = EvalConfig(), progres
     n_shards = min(len(trials), ex.parallelism)       # one world per worker
     shards = [trials[k::n_shards] for k in range(n_shards)]
     results: list = [None] * len(trials)
-    for k, res in enumerate(ex.map(_worker, shards, shared=(cfg,), passthrough=(TrialTooLong,))):
+    for k, res in enumerate(ex.map(_worker, shards, shared=(cfg,), passthrough=(TrialTooLong,),
+                                   sizes=[len(s) for s in shards], unit="trial")):
         for j, r in enumerate(res):
             results[k + j * n_shards] = r
         if progress:

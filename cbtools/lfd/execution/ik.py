@@ -7,6 +7,12 @@ from the previous keyframe's answer) and the whole trajectory is then refined in
 from the keyframes interpolated in joint space. Waypoints whose pose error stays above the
 tolerance are *reported* unreachable (`IKResult.reachable`), never silently kept.
 
+Unreachable waypoints cost little: one farther from the base than the robot's reach
+(`robots.reach`, an upper bound, so no reachable waypoint is ever refused) gets only
+`SHORT_ITERS` steps (the arm stretched towards it: `IKResult.out_of_reach`); one within reach
+that the batch leaves above the tolerance is polished longer, but given up on once its error
+stalls (`STALL_WINDOW`): reported unreachable as not converged.
+
 Poses are tool0 in the robot's base frame, [x, y, z, qx, qy, qz, qw]; joints in chain order
 (`cbtools.sim.robots.joint_names`), rad.
 """
@@ -18,6 +24,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cbtools.sim import robots
+
+SHORT_ITERS = 5
+"""Steps spent on a waypoint beyond the robot's reach (no answer can be within tolerance)."""
+STALL_WINDOW = 10
+"""The polish gives a waypoint up when, over this many steps, its error (in tolerances) is still
+above STALL_FLOOR and fell by less than STALL_GAIN of itself: at that rate it could not reach
+the tolerance within the polish's 8 x iters steps anyway."""
+STALL_FLOOR = 10.0
+STALL_GAIN = 0.1
 
 
 @dataclass(frozen=True)
@@ -59,6 +74,8 @@ class IKResult:
     rot_err_deg: np.ndarray
     """(N,) orientation error, deg."""
     joint_names: list[str] = field(default_factory=list)
+    out_of_reach: np.ndarray | None = None
+    """(N,) bool: farther from the base than the robot reaches (so unreachable); None: none."""
 
     @property
     def unreachable_indices(self) -> np.ndarray:
@@ -100,6 +117,10 @@ class IKSolver:
         lo, hi, self.vmax = robots.joint_limits(cfg.robot)
         self.lo, self.hi = torch.tensor(lo), torch.tensor(hi)
         self.home = robots.home_position(cfg.robot)
+        self.reach = robots.reach(cfg.robot)
+        """Upper bound of tool0's distance from the base origin, m."""
+        self.work = 0
+        """Waypoint-steps (one waypoint, one DLS step) of the last `solve`."""
         self.tcp_z = 0.0
         """Solve for the point this far along tool0's z (m) instead of tool0 (``solve(tcp_z=)``)."""
 
@@ -117,20 +138,26 @@ class IKSolver:
         q = torch.tensor(np.concatenate([poses[..., 6:7], poses[..., 3:6]], -1), dtype=torch.float64)
         return p, q / q.norm(dim=-1, keepdim=True)
 
-    def _iterate(self, q, p_t, q_t, iters: int, position_only: bool = False):
+    def _iterate(self, q, p_t, q_t, iters: int, position_only: bool = False, stall: bool = False):
         """Up to `iters` projected DLS steps on flat batches q (B, dof) towards (p_t, q_t);
         waypoints already within a tenth of the tolerance stop iterating (active set).
         ``position_only``: the 3 position rows of the Jacobian only (the orientation is
-        whatever the minimum-norm joint step leaves, from the configuration it starts at)."""
+        whatever the minimum-norm joint step leaves, from the configuration it starts at).
+        ``stall``: waypoints whose error stalls far above the tolerance stop too (STALL_*)."""
         torch = self.torch
         lam2 = self.cfg.damping ** 2
         rows = 3 if position_only else 6
         eye = torch.eye(rows, dtype=q.dtype)
         d = self.tcp_z
         q = q.clone()
+        if len(q) == 0:
+            return q
         active = torch.arange(len(q))
         tol_p, tol_r = 0.1 * self.cfg.pos_tol, 0.1 * np.radians(self.cfg.rot_tol_deg)
-        for _ in range(iters):
+        if stall:
+            before = torch.full((len(q),), float("inf"), dtype=q.dtype)
+        for it in range(iters):
+            self.work += len(active)
             qa = q[active]
             J, m = self.chain.jacobian(qa, ret_eef_pose=True)
             pos = m[:, :3, 3]
@@ -141,6 +168,12 @@ class IKSolver:
                                J[:, 3:]], 1)
             e = torch.cat([p_t[active] - pos, _rot_error(q_t[active], _quat_wxyz(m[:, :3, :3]))], -1)
             done = (e[:, :3].norm(dim=-1) < tol_p) & ((e[:, 3:].norm(dim=-1) < tol_r) | position_only)
+            if stall and it % STALL_WINDOW == 0:   # error in tolerances (10x the stop's)
+                now = e[:, :3].norm(dim=-1) / (10 * tol_p)
+                if not position_only:
+                    now = torch.maximum(now, e[:, 3:].norm(dim=-1) / (10 * tol_r))
+                done |= (now > STALL_FLOOR) & (now > (1 - STALL_GAIN) * before[active])
+                before[active] = now
             J, e = J[:, :rows], e[:, :rows]
             # dq = J^T (J J^T + lambda^2 I)^-1 e
             jjt = J @ J.transpose(1, 2) + lam2 * eye
@@ -227,11 +260,17 @@ class IKSolver:
         B, N, _ = P.shape
         if q0 is not None:
             q0 = np.atleast_2d(q0)
+        self.work = 0
+        # beyond the reach bound (+ the tcp offset) no configuration comes within pos_tol
+        beyond = np.linalg.norm(P[..., :3], axis=-1) > self.reach + abs(self.tcp_z) + self.cfg.pos_tol
         key = np.unique(np.r_[np.arange(0, N, self.cfg.keyframe_every), N - 1])
         qk = np.empty((B, len(key), len(self.joint_names)))
         qk[:, 0] = self._first(P[:, 0], q0)
         q = torch.as_tensor(qk[:, 0])
         for k in range(1, len(key)):      # keyframes in order, each from the previous answer
+            if beyond[:, key[k]].all():   # out of reach: the previous answer stands
+                qk[:, k] = q.numpy()
+                continue
             p_t, q_t = self._target(P[:, key[k]])
             q = self._iterate(q, p_t, q_t, 12, position_only)
             qk[:, k] = q.numpy()
@@ -240,28 +279,37 @@ class IKSolver:
                                    for j in range(qk.shape[2])], -1) for b in range(B)])
         p_t, q_t = self._target(P.reshape(-1, 7))
         flat = torch.as_tensor(init.reshape(B * N, -1))
+        far = beyond.reshape(-1)
         if position_only:   # the first waypoints keep their full-pose answer
             first = np.arange(B) * N
-            rest = torch.as_tensor(np.setdiff1d(np.arange(B * N), first))
-            flat[rest] = self._iterate(flat[rest], p_t[rest], q_t[rest], self.cfg.iters, True)
+            rest = np.setdiff1d(np.arange(B * N), first)
+            near, out = torch.as_tensor(rest[~far[rest]]), torch.as_tensor(rest[far[rest]])
+            flat[near] = self._iterate(flat[near], p_t[near], q_t[near], self.cfg.iters, True)
+            q = flat
+        elif far.any():
+            near, out = torch.as_tensor(np.flatnonzero(~far)), torch.as_tensor(np.flatnonzero(far))
+            flat[near] = self._iterate(flat[near], p_t[near], q_t[near], self.cfg.iters)
             q = flat
         else:
             q = self._iterate(flat, p_t, q_t, self.cfg.iters)
+        if far.any():   # a few steps: the arm stretched towards it (its error is reported)
+            q[out] = self._iterate(q[out], p_t[out], q_t[out], SHORT_ITERS, position_only)
         pe, re = self._errors(q, p_t, q_t)
         ok_rot = np.ones(len(pe), bool) if position_only else re <= self.cfg.rot_tol_deg
         if position_only:
             ok_rot[np.arange(B) * N] = re[np.arange(B) * N] <= self.cfg.rot_tol_deg
-        slow = np.flatnonzero((pe > self.cfg.pos_tol) | ~ok_rot)
+        slow = np.flatnonzero(((pe > self.cfg.pos_tol) | ~ok_rot) & ~far)
         if len(slow):   # near a wrist singularity DLS converges slowly: polish those longer
             idx = torch.as_tensor(slow)
-            q[idx] = self._iterate(q[idx], p_t[idx], q_t[idx], 8 * self.cfg.iters, position_only)
+            q[idx] = self._iterate(q[idx], p_t[idx], q_t[idx], 8 * self.cfg.iters, position_only,
+                                   stall=True)
             pe, re = self._errors(q, p_t, q_t)
             if not position_only:
                 ok_rot = re <= self.cfg.rot_tol_deg
         qn = q.numpy().reshape(B, N, -1)
         pe, re = pe.reshape(B, N), re.reshape(B, N)
-        ok = (pe <= self.cfg.pos_tol) & ok_rot.reshape(B, N)
-        res = [IKResult(qn[b], ok[b], pe[b], re[b], list(self.joint_names)) for b in range(B)]
+        ok = (pe <= self.cfg.pos_tol) & ok_rot.reshape(B, N) & ~beyond
+        res = [IKResult(qn[b], ok[b], pe[b], re[b], list(self.joint_names), beyond[b]) for b in range(B)]
         return res[0] if single else res
 
 

@@ -32,7 +32,8 @@ def ik_stage(ctx: StageContext, cfg: IKStageConfig) -> dict:
         t_ns, poses, _ = read_poses(path, topic)
         loaded[path, topic] = t_ns, K.checked_poses(poses, t_ns, f"{path}: topic '{topic}'", what="waypoint")
     solver = IKSolver(IKConfig(robot=cfg.robot, pos_tol=cfg.pos_tol_mm / 1000, rot_tol_deg=cfg.rot_tol_deg))
-    total = bad = 0
+    total = bad = far = 0
+    where = []
     methods = set()
     for path, _ in jobs:
         with LogReader(path) as r:
@@ -44,11 +45,12 @@ def ik_stage(ctx: StageContext, cfg: IKStageConfig) -> dict:
             w.metadata(N.TRAJECTORY_RECORD, {"method": ",".join(sorted(methods))})
         for path, topic in ctx.progress(jobs, description="ik"):
             t_ns, poses = loaded[path, topic]
-            if cfg.position_only:   # positions of the tile centre (or tool0) drive the solve
-                res = solver.solve(poses, position_only=True,
-                                   tcp_z=C.GRIPPER_OFFSET if cfg.frame == "tile" else 0.0)
-            else:
-                res = solver.solve(C.tool_from_tile(poses) if cfg.frame == "tile" else poses)
+            with _one_thread():   # small batched algebra: threads only contend (same answer)
+                if cfg.position_only:   # positions of the tile centre (or tool0) drive the solve
+                    res = solver.solve(poses, position_only=True,
+                                       tcp_z=C.GRIPPER_OFFSET if cfg.frame == "tile" else 0.0)
+                else:
+                    res = solver.solve(C.tool_from_tile(poses) if cfg.frame == "tile" else poses)
             times = t_ns[0] + np.round(retime(res.q, solver.vmax, cfg.velocity_scale) * 1e9).astype(np.int64)
             vel = np.gradient(res.q, times / 1e9, axis=0) if len(times) > 1 else np.zeros_like(res.q)
             out = N.sibling(topic, N.JOINTS_SUFFIX)
@@ -56,13 +58,46 @@ def ik_stage(ctx: StageContext, cfg: IKStageConfig) -> dict:
                 w.write(out, N.JOINT_TYPE, {"header": {"stamp": stamp(int(tn)), "frame_id": ""},
                                             "name": res.joint_names, "position": res.q[k],
                                             "velocity": vel[k], "effort": []}, log_time_ns=int(tn))
+            beyond = res.out_of_reach if res.out_of_reach is not None else np.zeros(len(times), bool)
             for k in res.unreachable_indices:
+                why = (f"out of reach (more than {solver.reach + abs(solver.tcp_z):.3f} m from the base)"
+                       if beyond[k] else "not converged")
                 w.write(N.sibling(topic, N.UNREACHABLE_SUFFIX), N.STRING_TYPE,
-                        {"data": f"waypoint {k}: position error {1000 * res.pos_err[k]:.1f} mm, "
+                        {"data": f"waypoint {k}: {why}; position error {1000 * res.pos_err[k]:.1f} mm, "
                                  f"orientation error {res.rot_err_deg[k]:.2f} deg"}, log_time_ns=int(times[k]))
             total += len(times)
             bad += len(res.unreachable_indices)
-    return {"trajectories": len(jobs), "waypoints": total, "unreachable": bad}
+            far += int(beyond.sum())
+            if len(res.unreachable_indices):
+                where.append(f"{topic} {index_ranges(res.unreachable_indices)}")
+    figures = {"trajectories": len(jobs), "waypoints": total, "unreachable": bad}
+    if bad:   # why, for the command's warning
+        figures.update(out_of_reach=far, not_converged=bad - far,
+                       reach_m=round(solver.reach + abs(solver.tcp_z), 3), unreachable_at="; ".join(where))
+    return figures
+
+
+def index_ranges(idx, most: int = 4) -> str:
+    """Sorted indices as runs, 'waypoints 0-9, 15, 20-1499' (at most `most` runs, then '...')."""
+    idx = np.asarray(idx, int)
+    cuts = np.flatnonzero(np.diff(idx) != 1) + 1
+    runs = [(int(r[0]), int(r[-1])) for r in np.split(idx, cuts)]
+    text = ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in runs[:most])
+    more = f" and {len(runs) - most} more run(s)" if len(runs) > most else ""
+    return f"waypoint{'s' if len(idx) > 1 else ''} {text}{more}"
+
+
+class _one_thread:
+    """torch on one intra-op thread inside the block (restored after)."""
+
+    def __enter__(self):
+        import torch
+
+        self.torch, self.n = torch, torch.get_num_threads()
+        torch.set_num_threads(1)
+
+    def __exit__(self, *exc):
+        self.torch.set_num_threads(self.n)
 
 
 # -- evaluate ---------------------------------------------------------------------------------

@@ -287,7 +287,8 @@ def execute(work: list[Unit], gcs: dict, cfg: ExperimentConfig, progress=None):
     n_shards = 1 if ex.parallelism == 1 else max(1, min(len(work), ex.parallelism * 4))
     shards = [work[k::n_shards] for k in range(n_shards)]
     plans, results = [], []
-    for p, r in ex.map(_execute, shards, shared=(gcs, cfg), passthrough=(E.TrialTooLong,)):
+    for p, r in ex.map(_execute, shards, shared=(gcs, cfg), passthrough=(E.TrialTooLong,),
+                       sizes=[len(s) for s in shards], unit="start"):
         plans += p
         results += r
         if progress:

@@ -17,7 +17,7 @@ from cbtools.stage import StageContext, stage
 def gc_stage(ctx: StageContext, cfg: GCConfig) -> dict:
     from cbtools.lfd.gc.gc import build_gc
 
-    d = load_demos(ctx.inputs, cfg.topic, "aligned demonstration")
+    d = load_demos(ctx.inputs, cfg.topic, "aligned demonstration", unaligned=True)
     counts = {len(p) for p in d.poses}
     if len(counts) > 1 or any(not np.array_equal(t, d.times[0]) for t in d.times):
         raise BadInput(f"{', '.join(d.sources)}: not aligned (sample counts "

@@ -41,7 +41,7 @@ class ReproduceConfig:
 @dataclass(frozen=True)
 class RefineConfig:
     cell: tuple[int, int] | None = None
-    """Target cell ix, iy of the experiment's ceiling (cbtools.sim.ceiling.site)."""
+    """Target cell IX,IY of the experiment's ceiling (cbtools.sim.ceiling.site)."""
     cell_file: str = ""
     """JSON scene instead: a CellSpec dict (target, obstacles, ...) or a list of {lo, hi} boxes."""
     demo_topic: str = N.DEMO_GLOB

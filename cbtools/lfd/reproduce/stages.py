@@ -105,7 +105,8 @@ def refine_stage(ctx: StageContext, cfg: RefineConfig) -> dict:
     new_demo = None
     if check_collision(gc, boxes, traj, margin=cfg.margin, landing=landing).collides:
         if len(ctx.inputs) == 2:
-            new_demo = load_demos([ctx.inputs[1]], cfg.demo_topic, min_count=1).poses[0]
+            new_demo = load_demos([ctx.inputs[1]], cfg.demo_topic, min_count=1,
+                                  flag="--demo-topic").poses[0]
         elif cell is not None:
             from cbtools.lfd.demos.expert import refinement_demo
 

@@ -93,7 +93,7 @@ def annotate_log(reader, w, val_fraction: float, seed: int, passthrough: bool, p
     mpii, h36m = [], []
     counts = np.zeros(3, dtype=int)
     raw = reader.raw_messages(None if passthrough else list(FRAME_TOPICS))
-    for channel, message in progress(raw, total=None, description="annotate"):
+    for channel, message in progress(raw, total=None, description="annotate", unit="message"):
         if passthrough and channel.topic not in (C.TOPIC_KEYPOINTS_2D, C.TOPIC_KEYPOINTS_3D):
             cid = out_ids.get(channel.id)
             if cid is None:

@@ -48,7 +48,7 @@ class CollectConfig:
     triggers: int = 16
     """Trigger points per run (one work cycle seen from one camera pose)."""
     camera_modes: str = ""
-    """Comma list of camera placements used in turn; '' = all the machine has
+    """Comma-separated list of camera placements used in turn; '' = all the machine has
     (excavator: stationary,drone45,drone70,drone90; kuka-bucket: arm)."""
     camera_pose: tuple[str, ...] = ()
     """Fixed camera poses 'X,Y,Z,yaw,pitch,roll' (camera_link in the world, m and rad,

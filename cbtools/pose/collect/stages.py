@@ -39,7 +39,7 @@ def collect_stage(ctx: StageContext, cfg: CollectConfig) -> dict:
     with ctx.writer() as w:
         streams = StreamWriter(w, rig, joints, imus, params)
         rendered = ctx.progress(render_runs(plan, cfg.workers), total=len(plan.runs),
-                                description="collect-excavator")
+                                description="collect-excavator", unit="run")
         stats = write_collection(w, rig, plan, rendered, streams, cfg.image_format, cfg.poses())
     wall = time.perf_counter() - start
     dropped = sum(int((~s.valid).sum()) for s in imus.values())

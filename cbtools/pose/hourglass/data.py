@@ -130,7 +130,8 @@ def read_frames(paths, pad: float, eval_frames: int, progress=lambda it, **kw: i
         val_rank = np.cumsum(kp.is_val) - 1 + seen_val
         seen_val += int(kp.is_val.sum())
         with LogReader(path) as r:
-            for m in progress(r.messages(topic), description="train-2d: decoding"):
+            for m in progress(r.messages(topic), description="train-2d: decoding", unit="frame",
+                              total=next((c.count for c in r.channels() if c.topic == topic), None)):
                 row = int(kp.index_of(np.array([m.log_time_ns]))[0])
                 if row < 0:
                     continue

@@ -197,7 +197,8 @@ def train(train_frames: Frames, val_frames: Frames, cfg, seed: int, progress=lam
         bn_x = np.stack([geo.crop(im, b)[0] for im, b in zip(probe.images, probe.boxes)] +
                         [geo.crop(im, whole_box(im.shape[:2]))[0] for im in probe.images[::4]])
         history, n, busy = [], len(train_frames), 0.0
-        for _epoch in progress(range(1, cfg.epochs + 1), total=cfg.epochs, description="train-2d"):
+        for _epoch in progress(range(1, cfg.epochs + 1), total=cfg.epochs, description="train-2d",
+                               unit="epoch", postfix=lambda: history[-1] if history else {}):
             order = rng.permutation(n)
             whole = rng.random(n) < cfg.whole_image
             total, t0 = 0.0, time.perf_counter()
@@ -354,7 +355,8 @@ def _infer(model, images_path, w, cfg, progress) -> dict:
             redone += sum(b is None for b in boxes)
             pending.clear()
 
-        for m in progress(r.messages(topic), description="infer-2d"):
+        for m in progress(r.messages(topic), description="infer-2d", unit="frame",
+                          total=next((c.count for c in r.channels() if c.topic == topic), None)):
             t = m.log_time_ns
             img = rgb(m.msg, M.where(images_path, topic, t), "infer-2d")
             row = int(kp.index_of(np.array([t]))[0]) if kp is not None else -1

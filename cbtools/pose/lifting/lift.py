@@ -227,7 +227,7 @@ def one_thread():
 
 
 def train(train_s: Samples, held_s: Samples, fusion: bool, cfg: TrainSettings, seed: int,
-          progress=lambda it, total: it):
+          progress=lambda it, total, **kw: it):
     """Train a LiftingNet on ``train_s``; returns (net (eval mode), arch, stats, history,
     seconds spent in the epochs).
 
@@ -255,7 +255,8 @@ def _train(train_s, held_s, fusion, cfg, seed, progress):
     n = len(train_s)
     history = []
     start = time.perf_counter()
-    for _ in progress(range(cfg.epochs), cfg.epochs):
+    for _ in progress(range(cfg.epochs), cfg.epochs,
+                      postfix=lambda: {"loss": history[-1][0], "held_out_loss": history[-1][1]} if history else {}):
         x, y, imu, mask, _ = tensors(train_s, stats, rng, cfg.augment)
         order = rng.permutation(n)
         losses, weights = [], []

@@ -176,7 +176,7 @@ def train_and_write(ctx, cfg, fusion: bool) -> dict:
                                cfg.decay_rate, cfg.decay_steps, aug, getattr(cfg, "imu_skip", False))
     tr, ho = every.take(train_rows), every.take(held_rows)
     net, arch, stats, history, wall = L.train(tr, ho, fusion, settings, 0 if ctx.seed is None else ctx.seed,
-                                              lambda it, total: ctx.progress(it, total, who))
+                                              lambda it, total, **kw: ctx.progress(it, total, who, unit="epoch", **kw))
     camera = None
     if tr.cams is not None and np.allclose(tr.cams, tr.cams[0]):
         camera = [float(v) for v in tr.cams[0]]

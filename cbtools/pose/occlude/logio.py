@@ -63,7 +63,7 @@ def _plan(reader, n_points: int):
 
 def _mean_colour(reader, topic: str, progress) -> np.ndarray:
     total, n = np.zeros(3), 0
-    for m in progress(reader.messages(topic), description="occlude: mean colour"):
+    for m in progress(reader.messages(topic), description="occlude: mean colour", unit="image"):
         img = M.decode_image(m.msg, M.where(reader.path, topic, m.log_time_ns), M.RGB_ENCODINGS)
         img = img.reshape(-1, 3)
         total += img.sum(axis=0)
@@ -145,7 +145,7 @@ def occlude_log(reader, w, n_points: int, margin: float, progress) -> dict:
             "imu_gap_start": M.stamp(gap[0]), "imu_gap_end": M.stamp(gap[1])}, log_time_ns=t)
         buffered.clear()
 
-    for channel, message in progress(reader.raw_messages(), description="occlude"):
+    for channel, message in progress(reader.raw_messages(), description="occlude", unit="message"):
         t = message.log_time
         if buffered and t != buffered[0][1].log_time:
             flush()
