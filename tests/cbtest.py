@@ -38,11 +38,22 @@ def golden_folders() -> list[Path]:
                and not (p / "golden.mcap").exists())
 
 
-def run_cli(*args: str, cwd: Path | None = None, env: dict | None = None):
-    """Run the real `cbtools` executable (exit code, stdout, stderr as a user sees them)."""
+def run_cli(*args: str, cwd: Path | None = None, env: dict | None = None, timeout: float = 600):
+    """Run the real `cbtools` executable (exit code, stdout, stderr as a user sees them).
+
+    Past ``timeout`` seconds the test fails with one line saying so (the machine is too slow
+    or too loaded for the bound), not with a subprocess traceback."""
     exe = Path(sys.executable).parent / "cbtools"
-    return subprocess.run([str(exe), *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, env={**os.environ, **(env or {})}, timeout=600)
+    try:
+        return subprocess.run([str(exe), *map(str, args)], capture_output=True, text=True,
+                              cwd=cwd, env={**os.environ, **(env or {})}, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        import pytest
+
+        shown = " ".join(str(a) for a in args)
+        pytest.fail(f"`cbtools {shown}` did not finish within {timeout:g} s: this machine is too slow "
+                    f"or too loaded for it (the bound is several times its time on a quiet 2-core "
+                    f"machine); run it alone or with fewer workers (pytest -n 1)", pytrace=False)
 
 
 def assert_clean_failure(r, *needles, out: Path | None = None) -> str:

@@ -26,7 +26,7 @@ from cbtools.twin.config import MqttEndpoint
 from cbtools.twin.constants import ENV_PASSWORD, ENV_USERNAME, FRAME_JOINTS, JOINT_RESOLUTIONS, MAX_MEASURED
 from cbtools.twin.kinematics import chain
 from cbtools.twin.physical import PhysicalConfig, PhysicalRobotCore, limits_violation
-from cbtools.twin.transport import parse_broker_url, sleep_until
+from cbtools.twin.transport import ACK_STALL_S, parse_broker_url, sleep_until
 
 MAX_FAULT_TEXTS = 50
 
@@ -54,6 +54,10 @@ class Peer:
         self.refused = 0
         self.faults: list[str] = []
         self.state_sent = 0
+        self.seen_state = -1                          # last state seq the bridge says it received
+        self.seen_at = time.monotonic_ns()
+        self.window_off_at: int | None = None
+        self.state_skipped = 0
         self.link = None
         self.plc = None
         self.first_command_ns: int | None = None
@@ -96,6 +100,8 @@ class Peer:
                 return
             self.pending = q
             self.ack = max(self.ack, f.seq)
+            if f.ack > self.seen_state:
+                self.seen_state, self.seen_at = f.ack, received_ns
             if self.plc is not None:            # ADS: the state variable acknowledges at once
                 self._publish(received_ns)
 
@@ -105,7 +111,23 @@ class Peer:
         print(f"peer: {text}", file=sys.stderr, flush=True)
 
     # -- send ----------------------------------------------------------------------------
+    def _window_full(self, now_ns: int) -> bool:
+        """--state-window: the bridge has not received the last N states (the broker fell behind);
+        the sample is skipped (not sent, not counted) until it has, unless its word has not moved
+        for ACK_STALL_S (commands lost: an injected fault), then not again until it moves."""
+        if not self.a.state_window or self.state_seq - 1 - self.seen_state < self.a.state_window:
+            return False
+        if self.window_off_at == self.seen_state:
+            return False
+        if now_ns - self.seen_at > ACK_STALL_S * 1e9:
+            self.window_off_at = self.seen_state
+            return False
+        return True
+
     def _publish(self, now_ns: int) -> None:
+        if self.plc is None and self._window_full(now_ns):
+            self.state_skipped += 1
+            return
         frame = Frame(self.state_seq, now_ns, self.ack, tuple(self.core.measured.tolist()))
         payload = self.codec.encode(frame)
         self.state_seq += 1
@@ -192,6 +214,7 @@ class Peer:
                      meta=json.dumps({"malformed": self.malformed, "refused": self.refused,
                                       "state_sent": self.state_sent, "faults": self.faults,
                                       "fault_dropped": self.fault_dropped,
+                                      "state_skipped": self.state_skipped,
                                       "reconnects": getattr(self.link, "reconnects", 0)}))
 
 
@@ -219,6 +242,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--tau-s", type=float, default=0.02)
     p.add_argument("--state-rate", type=float, default=250.0)
     p.add_argument("--record", default="")
+    p.add_argument("--state-window", type=int, default=0,
+                   help="flow control: skip a state sample while this many sent states are not yet "
+                        "reported received by the bridge (in its command frames' ack; 0: off)")
     return p.parse_args(argv)
 
 

@@ -11,7 +11,6 @@ import sys
 import tempfile
 import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -23,44 +22,26 @@ from cbtools.twin.config import TwinRunConfig
 from cbtools.twin.kinematics import chain
 from cbtools.twin.pca import PcaConfig, Playback
 from cbtools.twin.physical import limits_violation
-from cbtools.twin.transport import TransportError, sleep_until
+from cbtools.twin.recording import TwinRecording
+from cbtools.twin.transport import ACK_STALL_S, TransportError, sleep_until
 
-
-@dataclass
-class TwinRecording:
-    """Everything a run produced, as arrays; times are monotonic ns."""
-
-    names: tuple[str, ...]
-    virtual_t: np.ndarray
-    virtual_q: np.ndarray
-    command_t: np.ndarray
-    command_seq: np.ndarray
-    command_q: np.ndarray
-    command_sent: np.ndarray
-    """bool: the transport accepted it (False: broker down, counted lost)."""
-    physical_t: np.ndarray
-    physical_q: np.ndarray
-    state_seq: np.ndarray
-    latency: dict[str, np.ndarray]
-    """direction -> (K, 3) int64 rows of seq, sent_ns, received_ns."""
-    pca_events: list
-    faults: list[tuple[int, str]]
-    stats: dict
-    peer_meta: dict = field(default_factory=dict)
-    command_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
-    """Plan waypoint index of each sent command."""
-    command_pass: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
-    """Pass through the plan (0-based) of each sent command."""
-    segments: list = field(default_factory=list)
-    """(name, first index, end index) of the plan's trajectories."""
-    measured_t: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
-    measured_q: np.ndarray = field(default_factory=lambda: np.zeros((0, 7)))
-    """The simulated robot's own record, one sample per PLC cycle (empty for a real robot)."""
+#: Flow control over the embedded broker: at most this many seconds of commands (at the
+#: command rate) unacknowledged by the peer before the bridge waits for it. Longer than any
+#: injected fault of the pipelines (1-1.5 s), so a fault still loses its frames.
+EMBEDDED_WINDOW_S = 2.0
 
 
 class TwinRunner:
-    def __init__(self, cfg: TwinRunConfig, plan: np.ndarray, segments=None) -> None:
+    def __init__(self, cfg: TwinRunConfig, plan: np.ndarray, segments=None, *,
+                 max_in_flight: int | None = None) -> None:
+        """max_in_flight: flow control (None: off) -- before each command the bridge waits while
+        this many sent commands are not yet acknowledged by the peer's state frames, so a
+        transport that falls behind (the embedded broker on a loaded machine) slows the loop
+        instead of queueing frames without bound."""
         self.cfg = cfg
+        self.max_in_flight = max_in_flight
+        self.flow_wait_ns = 0                        # time the loop spent waiting (flow control)
+        self._flow_off_at: int | None = None         # ack stalled at this value: not waiting on it again
         self.ch = chain(cfg.robot)
         self.plan = plan
         self.segments = list(segments) if segments else [(cfg.trajectory, 0, len(plan))]
@@ -158,6 +139,9 @@ class TwinRunner:
             if c.peer != "none":
                 extra = ["--broker", str(ep.url), "--command-topic", cmd_t, "--state-topic", st_t,
                          "--qos", str(c.qos), "--codec", c.codec, "--joint-resolution", c.joint_resolution]
+                if self.max_in_flight is not None:      # the same back-pressure on the state stream
+                    window = max(1, int(EMBEDDED_WINDOW_S * c.effective_state_rate))
+                    extra += ["--state-window", str(window)]
                 for flag, path in (("--ca-file", ep.ca_file), ("--cert-file", ep.cert_file),
                                    ("--key-file", ep.key_file)):
                     if path:
@@ -223,8 +207,11 @@ class TwinRunner:
             if bad is not None:                      # refused before it is sent
                 self.faults.append((now, f"command refused before sending: {bad}"))
             else:
+                self._flow_control()
                 sent_ns = time.monotonic_ns()
-                payload = self.codec.encode(Frame(seq, sent_ns, -1, tuple(cmd.tolist())))
+                # with flow control the command carries the last state seq received (the peer's window)
+                seen = (self.rx_seq[-1] if self.rx_seq else -1) if self.max_in_flight is not None else -1
+                payload = self.codec.encode(Frame(seq, sent_ns, seen, tuple(cmd.tolist())))
                 with self.lock:
                     self.sent_at.append((seq, sent_ns))
                 accepted = self.link.send(payload)
@@ -240,7 +227,38 @@ class TwinRunner:
                 deadline = time.monotonic_ns()
         time.sleep(0.1)                              # let in-flight frames land
         self.link.poll()
+        if self.peer_proc is not None and cs:        # our own peer acknowledges: wait for the rest
+            self._wait_acked(lambda: self.last_ack >= cs[-1])
         return self._finish(pb, vt, vq, ct, cs, cq, ok, ci, cp)
+
+    def _wait_acked(self, done) -> bool:
+        """Wait (polling the link) until done() holds under the lock, or the peer's ack has not
+        moved for ACK_STALL_S. True when done() held."""
+        ack, since = self.last_ack, time.monotonic_ns()
+        while True:
+            with self.lock:
+                if done():
+                    return True
+                now_ack = self.last_ack
+            now = time.monotonic_ns()
+            if now_ack != ack:
+                ack, since = now_ack, now
+            elif now - since > ACK_STALL_S * 1e9:
+                return False
+            self.link.poll()
+            time.sleep(0.001)
+
+    def _flow_control(self) -> None:
+        """Back-pressure: wait while max_in_flight commands are unacknowledged (see __init__)."""
+        if self.max_in_flight is None:
+            return
+        with self.lock:
+            if len(self.sent_at) < self.max_in_flight or self._flow_off_at == self.last_ack:
+                return
+        t = time.monotonic_ns()
+        if not self._wait_acked(lambda: len(self.sent_at) < self.max_in_flight):
+            self._flow_off_at = self.last_ack         # not acknowledging: go on until it does again
+        self.flow_wait_ns += time.monotonic_ns() - t
 
     def _refuse_out_of_limits(self, plan: np.ndarray) -> np.ndarray:
         """Waypoints outside the joint limits are refused before anything is sent: each is
@@ -311,7 +329,9 @@ class TwinRunner:
                      "states_sent": int(meta.get("state_sent", -1)),
                      "reconnects_virtual": int(reconnects), "reconnects_physical": int(meta.get("reconnects", 0)),
                      "pca_triggers": pb.triggers, "transport": self.cfg.transport,
-                     "fault_dropped": int(meta.get("fault_dropped", 0))}
+                     "flow_control_wait_s": self.flow_wait_ns * 1e-9,
+                     "fault_dropped": int(meta.get("fault_dropped", 0)),
+                     "states_skipped": int(meta.get("state_skipped", 0))}
             mt, mq = meta.pop("measured", (np.zeros(0, np.int64), np.zeros((0, 7))))
             faults = sorted(self.faults) + [(0, f"physical: {t}") for t in meta.get("faults", [])]
             ch = self.ch
@@ -335,6 +355,7 @@ def run_session(cfg: TwinRunConfig, plan: np.ndarray, on_tick=None, segments=Non
 
     with ExitStack() as stack:
         addr = None
+        window = None
         if cfg.transport == "mqtt":
             ep = cfg.mqtt_endpoint()                 # reads $CBTOOLS_MQTT_* and the password file now
             if ep is not None:
@@ -343,7 +364,10 @@ def run_session(cfg: TwinRunConfig, plan: np.ndarray, on_tick=None, segments=Non
                 addr = ep
             else:
                 addr = stack.enter_context(embedded_broker())
-        runner = TwinRunner(cfg, plan, segments)
+                # amqtt (pure Python, one process) falls behind on a loaded machine and queues
+                # frames without bound: flow control keeps them in step (a real broker: off)
+                window = max(1, int(EMBEDDED_WINDOW_S * cfg.effective_rate))
+        runner = TwinRunner(cfg, plan, segments, max_in_flight=window)
         try:
             runner.connect(addr)
         except BaseException:

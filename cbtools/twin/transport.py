@@ -19,6 +19,10 @@ from cbtools.errors import BadInput
 
 OnPayload = Callable[[bytes, int], None]
 
+#: Flow control (the embedded broker): a peer's ack that has not moved for this long is not
+#: coming (an injected fault, a refused frame, a peer gone); the sender stops waiting for it.
+ACK_STALL_S = 2.0
+
 
 class TransportError(BadInput):
     """The broker or PLC cannot be reached; names the address (exit 2)."""

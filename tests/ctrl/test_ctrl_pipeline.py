@@ -6,9 +6,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
+# A small pipeline: ~1 min quiet, several times that on a loaded 2-core machine.
+@pytest.mark.timeout(900)
 def test_small_ctrl_pipeline_prints_the_tables_and_views(tmp_path, cli):
     from cbtools.log import LogReader
     from cbtools.pipeline.runner import run_file

@@ -9,6 +9,13 @@ from cbtools.lfd import names as N
 from cbtools.log import LogReader, read_frame
 
 ROOT = Path(__file__).resolve().parents[2]
+PIPELINE_S = 900
+"""Bound on the small pipeline (the run_dir fixture): ~60 s on a quiet 2-core machine (151 s
+on a new user's), ~200 s at load 8, a loaded machine 3-4x slower still; past it the test
+fails in one line saying the machine is too slow."""
+# pytest-timeout counts a test's set-up, so whichever test runs first pays for the module
+# fixture: every test that uses it gets the fixture's bound plus its own 300 s
+uses_pipeline = pytest.mark.timeout(PIPELINE_S + 300)
 
 
 @pytest.fixture(scope="module")
@@ -16,11 +23,13 @@ def run_dir(tmp_path_factory):
     from conftest import run_cli
 
     out = tmp_path_factory.mktemp("lfd")
-    res = run_cli("run", ROOT / "pipelines" / "ceiling_tile_lfd_small.toml", "--out", out, "--quiet")
+    res = run_cli("run", ROOT / "pipelines" / "ceiling_tile_lfd_small.toml", "--out", out, "--quiet",
+                  timeout=PIPELINE_S)
     assert res.returncode == 0, res.stderr
     return out, res.stdout
 
 
+@uses_pipeline
 def test_pipeline_prints_the_papers_table(run_dir):
     _, stdout = run_dir
     assert "Table 3.4" in stdout and "Table 3.5" in stdout
@@ -28,6 +37,7 @@ def test_pipeline_prints_the_papers_table(run_dir):
         assert row in stdout
 
 
+@uses_pipeline
 def test_experiment_log_holds_every_trial(run_dir):
     out, _ = run_dir
     log = out / "experiment.mcap"              # the realistic cell (default)
@@ -60,6 +70,7 @@ def test_experiment_log_holds_every_trial(run_dir):
     assert refined["success"].mean() >= 0.8
 
 
+@uses_pipeline
 def test_single_cell_chain_succeeds(run_dir):
     out, _ = run_dir
     trial = read_frame(out / "cell_trial.mcap", "/trials/gco/result")
@@ -73,6 +84,7 @@ def test_single_cell_chain_succeeds(run_dir):
     assert 2000 <= len(demos) <= 6000 and set(demos["header_frame_id"]) == {"world"}
 
 
+@uses_pipeline
 def test_view_of_the_trials(run_dir, tmp_path):
     from conftest import run_cli
 

@@ -5,12 +5,16 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from cbtools.log import LogReader
 from cbtools.pose import constants as C
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
+# A small pipeline: ~1 min quiet, several times that on a loaded 2-core machine.
+@pytest.mark.timeout(900)
 def test_small_dataset_pipeline_and_view(tmp_path, cli):
     from cbtools.pipeline.runner import run_file
 
