@@ -141,15 +141,13 @@ def test_run_ctrl_per_scene_policy_on_other_scenes_exit_2(tmp_path, scenes16, cl
     assert_clean_failure(r, "'s0'", "per-scene", out=out)
 
 
-@pytest.mark.parametrize("reward,mode", [("translated", "conditioned"), ("oracle", "conditioned"),
-                                         ("translated", "per-scene")])
-def test_train_policy_stage_writes_a_policy_run_ctrl_reads(tmp_path, scenes16, reward, mode):
+def _ctrl_model_and_videos(tmp_path):
+    """An untrained 16 px CTRL model log and a one-scene render-demos log (train-policy's inputs)."""
     import torch
 
-    from cbtools.ctrl import names as N
     from cbtools.ctrl.translation.model import CtrlNet
-    from cbtools.log import LogReader, LogWriter
-    from cbtools.model_log import read_model, write_model
+    from cbtools.log import LogWriter
+    from cbtools.model_log import write_model
     from cbtools.stage import run_stage
 
     torch.manual_seed(0)
@@ -159,6 +157,18 @@ def test_train_policy_stage_writes_a_policy_run_ctrl_reads(tmp_path, scenes16, r
         write_model(w, "ctrl", net.arch, net.state_dict(), {"size": 16, "views": ["iso"]})
     videos = tmp_path / "videos.mcap"
     run_stage("render-demos", [], videos, {"scenes": 1, "size": 16, "frames": 5, "views": "iso"}, seed=0)
+    return model, videos
+
+
+@pytest.mark.parametrize("reward,mode", [("translated", "conditioned"), ("oracle", "conditioned"),
+                                         ("translated", "per-scene")])
+def test_train_policy_stage_writes_a_policy_run_ctrl_reads(tmp_path, scenes16, reward, mode):
+    from cbtools.ctrl import names as N
+    from cbtools.log import LogReader
+    from cbtools.model_log import read_model
+    from cbtools.stage import run_stage
+
+    model, videos = _ctrl_model_and_videos(tmp_path)
     pol = tmp_path / "policy.mcap"
     figures = run_stage("train-policy", [model, videos, scenes16], pol,
                         {"reward": reward, "mode": mode, "timesteps": 64, "n_steps": 32}, seed=0)
@@ -173,3 +183,20 @@ def test_train_policy_stage_writes_a_policy_run_ctrl_reads(tmp_path, scenes16, r
     assert len(log.build().heads) == runs
     out = tmp_path / "trials.mcap"
     assert run_stage("run-ctrl", [pol, scenes16], out, {"frames": False})["ctrl_trials"] == 2
+
+
+def test_train_policy_reports_steps_and_the_mean_return(tmp_path, scenes16, monkeypatch, capsys):
+    """Progress in environment steps, with the learning curve's latest mean return (off a
+    terminal: a line per interval, here every update)."""
+    from cbtools.stage import run_stage
+
+    monkeypatch.setenv("CBTOOLS_PROGRESS_S", "0")
+    model, videos = _ctrl_model_and_videos(tmp_path)
+    capsys.readouterr()
+    run_stage("train-policy", [model, videos, scenes16], tmp_path / "policy.mcap",
+              {"reward": "oracle", "mode": "conditioned", "timesteps": 64, "n_steps": 32}, seed=0, quiet=False)
+    err = capsys.readouterr().err
+    lines = [x for x in err.splitlines() if x.startswith("train-policy: steps")]
+    assert lines, err
+    assert any("32/64" in x for x in lines) and "64/64 (100%)" in lines[-1], err
+    assert "mean_return" in lines[-1], err

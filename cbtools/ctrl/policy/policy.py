@@ -115,7 +115,7 @@ class TrainStats:
         return steps / self.seconds if self.seconds else float("nan")
 
 
-def _history_callback(rows: list):
+def _history_callback(rows: list, on_rollout=None):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class History(BaseCallback):
@@ -141,6 +141,8 @@ def _history_callback(rows: list):
                 rows.append({"timesteps": int(self.num_timesteps), "mean_return": float(e[:, 0].mean()),
                              "final_distance_m": float(e[:, 1].mean()), "success": float(e[:, 2].mean()),
                              "episodes": len(e)})
+            if on_rollout is not None:
+                on_rollout(int(self.num_timesteps), rows[-1] if rows else {})
             self.eps = []
 
     return History()
@@ -151,10 +153,13 @@ N_ENVS = 4
 forward pass is batched over them; cfg.n_steps is split between them."""
 
 
-def train(env, cfg, seed: int = 0, width: int = 64, layers: int = 2) -> tuple[PolicyNet, TrainStats]:
+def train(env, cfg, seed: int = 0, width: int = 64, layers: int = 2,
+          on_rollout=None) -> tuple[PolicyNet, TrainStats]:
     """TRPO (sb3-contrib) on `env` (a TileEnv; N_ENVS copies by `TileEnv.copy`) for cfg.timesteps
     steps (cfg: TrainPolicyConfig: timesteps, n_steps per update, threads); a one-head PolicyNet
-    and the learning curve. Deterministic for a seed (torch threads fixed, sb3 seeded)."""
+    and the learning curve. Deterministic for a seed (torch threads fixed, sb3 seeded).
+    `on_rollout(timesteps, row)` is called after each rollout (progress), `row` the learning
+    curve's newest entry ({} before the first finished episode)."""
     from sb3_contrib import TRPO
     from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -168,7 +173,7 @@ def train(env, cfg, seed: int = 0, width: int = 64, layers: int = 2) -> tuple[Po
                  policy_kwargs=policy_kwargs(width, layers))
     stats = TrainStats()
     t0 = time.perf_counter()
-    model.learn(total_timesteps=cfg.timesteps, callback=_history_callback(stats.history))
+    model.learn(total_timesteps=cfg.timesteps, callback=_history_callback(stats.history, on_rollout))
     stats.seconds = time.perf_counter() - t0
     for e in envs[1:]:
         e.close()

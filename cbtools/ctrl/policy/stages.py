@@ -89,6 +89,22 @@ def _reference(E, scene, frames: int, seed: int) -> np.ndarray:
 # -- train-policy -------------------------------------------------------------------------------
 
 
+def _train(ctx: StageContext, env, cfg, seed: int, what: str = ""):
+    """P.train with its progress: environment steps with the latest mean return (a live bar on
+    a terminal, a line every 30 s into a file; see cbtools/pipeline/progress.py)."""
+    from cbtools.ctrl.policy import policy as P
+    from cbtools.pipeline.progress import Progress, label
+
+    with Progress(label(ctx.spec.name, what and f"{what} steps", "step"), total=cfg.timesteps,
+                  unit="step", quiet=ctx.quiet) as bar:
+        def tick(timesteps: int, row: dict) -> None:
+            bar.update(max(0, min(timesteps, cfg.timesteps) - bar.done))
+            if row:
+                bar.set_postfix(mean_return=row["mean_return"], final_distance_m=row["final_distance_m"])
+
+        return P.train(env, cfg, seed, on_rollout=tick)
+
+
 @stage("train-policy", config=TrainPolicyConfig, version="1")
 def train_policy_stage(ctx: StageContext, cfg: TrainPolicyConfig) -> dict:
     import torch
@@ -144,7 +160,7 @@ def train_policy_stage(ctx: StageContext, cfg: TrainPolicyConfig) -> dict:
             else:
                 ctx_vec, context = E.target_contexts(scenes), "target"
             env = E.TileEnv(scenes, make_reward(range(len(scenes))), ctx_vec, env_cfg)
-            net, stats = P.train(env, cfg, ctx.seed or 0)
+            net, stats = _train(ctx, env, cfg, ctx.seed or 0)
             env.close()
             runs = [("", stats)]
             if context == "ctrl":
@@ -159,7 +175,7 @@ def train_policy_stage(ctx: StageContext, cfg: TrainPolicyConfig) -> dict:
             context, runs, heads = "none", [], []
             for k, sc in enumerate(scenes):
                 env = E.TileEnv([sc], make_reward([k]), None, env_cfg)
-                one, stats = P.train(env, cfg, (ctx.seed or 0) + k)
+                one, stats = _train(ctx, env, cfg, (ctx.seed or 0) + k, f"scene {k + 1}/{len(scenes)}")
                 env.close()
                 heads.append(one)
                 runs.append((f"{sc.name}_", stats))
