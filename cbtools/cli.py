@@ -50,7 +50,8 @@ def export(log: Path = typer.Argument(..., help="An MCAP log."),
            topic: str = typer.Option(..., "--topic", "-t", help="The topic to export."),
            fmt: str = typer.Option("parquet", "--format", "-f", help="parquet or csv."),
            output: Path = typer.Option(..., "-o", "--output", help="The table file to write."),
-           force: bool = typer.Option(False, "--force", help="Overwrite an existing output.")):
+           force: bool = typer.Option(False, "--force/--no-force", show_default=False,
+                                      help="Overwrite an existing output.")):
     """One topic as a table (one row per message, nested fields flattened)."""
     from cbtools.log.export import export_topic
 
@@ -62,7 +63,8 @@ def export(log: Path = typer.Argument(..., help="An MCAP log."),
 def view(logs: list[Path] = typer.Argument(..., help="One or more MCAP logs."),
          save: Path | None = typer.Option(None, "--save", help="Write an .rrd file "
                                              "instead of opening a viewer (works headless)."),
-         force: bool = typer.Option(False, "--force", help="Overwrite an existing --save file."),
+         force: bool = typer.Option(False, "--force/--no-force", show_default=False,
+                                    help="Overwrite an existing --save file."),
          web: bool = typer.Option(False, "--web", help="Serve Rerun's web viewer on 127.0.0.1 and "
                                   "print its URL instead of opening a window (what happens anyway "
                                   "without a display); Ctrl-C stops it."),
@@ -90,12 +92,14 @@ def view(logs: list[Path] = typer.Argument(..., help="One or more MCAP logs."),
 @app.command("run")
 def run_pipeline(pipeline: Path = typer.Argument(..., help="A pipelines/*.toml file."),
                  out: Path = typer.Option(..., "--out", help="Directory for the stage outputs."),
-                 force: bool = typer.Option(False, "--force", help="Rerun every stage, "
+                 force: bool = typer.Option(False, "--force/--no-force", show_default=False,
+                                            help="Rerun every stage, "
                                             "ignoring the cache, and overwrite files in "
                                             "--out that this runner did not write."),
                  set_: list[str] = typer.Option([], "--set", help="Override a parameter: "
                                                 "STAGE.KEY=VALUE (TOML value)."),
-                 quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress output."),
+                 quiet: bool = typer.Option(False, "--quiet/--no-quiet", "-q", show_default=False,
+                                            help="No progress output."),
                  executor: str = typer.Option("local", "--executor", help="local: the stages in "
                                               "order on this machine; ray: each stage when its inputs "
                                               "exist, independent ones at once, shards on the cluster."),
@@ -122,7 +126,8 @@ def filter_cmd(log: Path = typer.Argument(..., help="An MCAP log."),
                                                  help="Topic regex to drop (anchored)."),
                start: str | None = typer.Option(None, "--start", help="ns or RFC 3339."),
                end: str | None = typer.Option(None, "--end", help="ns or RFC 3339."),
-               force: bool = typer.Option(False, "--force", help="Overwrite the output.")):
+               force: bool = typer.Option(False, "--force/--no-force", show_default=False,
+                                          help="Overwrite the output.")):
     """Copy a log keeping some topics and a time range (messages copied byte for byte)."""
     from cbtools.cli_util import invoke, parse_time_ns
 
@@ -134,7 +139,8 @@ def filter_cmd(log: Path = typer.Argument(..., help="An MCAP log."),
 @app.command()
 def merge(logs: list[Path] = typer.Argument(..., help="Two or more MCAP logs."),
           output: Path = typer.Option(..., "-o", "--output", help="The log to write."),
-          force: bool = typer.Option(False, "--force", help="Overwrite the output.")):
+          force: bool = typer.Option(False, "--force/--no-force", show_default=False,
+                                     help="Overwrite the output.")):
     """Merge logs into one (a topic present in several must carry one type)."""
     from cbtools.cli_util import invoke
 
