@@ -7,6 +7,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+
 from cbtest import FIXTURES, ROOT, GoldenCase, golden_folders, run_cli  # noqa: F401
 
 os.environ.setdefault("RERUN_ANALYTICS", "0")

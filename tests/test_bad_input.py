@@ -4,12 +4,13 @@ import shutil
 from dataclasses import dataclass
 
 import pytest
-from cbtest import FIXTURES
-from cbtest import assert_clean_failure as _assert_clean_failure
 
 from cbtools.errors import BadInput
 from cbtools.log import LogReader
 from cbtools.stage import StageContext, run_stage, stage
+
+from cbtest import FIXTURES
+from cbtest import assert_clean_failure as _assert_clean_failure
 
 STANDARD = FIXTURES / "log" / "standard.mcap"
 

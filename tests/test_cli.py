@@ -8,6 +8,7 @@ from pathlib import Path
 
 import polars as pl
 import pytest
+
 from cbtest import FIXTURES
 
 STANDARD = FIXTURES / "log" / "standard.mcap"

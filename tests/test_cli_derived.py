@@ -11,6 +11,7 @@ import dataclasses
 import json
 
 import pytest
+
 from cbtest import ROOT
 from cli_snapshot import snapshot
 

@@ -1,6 +1,7 @@
 """Every fixtures/<stage>/ folder: run the stage on its inputs, compare with golden.mcap."""
 
 import pytest
+
 from cbtest import golden_folders
 
 

@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 import pytest
+
 from cbtest import FIXTURES, ROOT
 
 hostile_logs = pytest.importorskip("hostile_logs")

@@ -1,10 +1,11 @@
 """Pipeline runner: order, references, caching, --force, --set, failures."""
 
 import pytest
-from cbtest import ROOT
 
 from cbtools.errors import BadInput
 from cbtools.pipeline.runner import run_file
+
+from cbtest import ROOT
 
 
 def test_quickstart_runs_then_caches(tmp_path):

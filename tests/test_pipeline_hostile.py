@@ -8,13 +8,14 @@ import os
 import shutil
 
 import pytest
-from cbtest import FIXTURES, run_cli
-from cbtest import assert_clean_failure as _one_line_exit_2
 
 from cbtools.errors import BadInput
 from cbtools.log import LogReader
 from cbtools.log.atomic import partials
 from cbtools.pipeline.runner import run_file
+
+from cbtest import FIXTURES, run_cli
+from cbtest import assert_clean_failure as _one_line_exit_2
 
 STANDARD = FIXTURES / "log" / "standard.mcap"
 

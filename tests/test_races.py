@@ -17,12 +17,13 @@ import time
 from pathlib import Path
 
 import pytest
-from cbtest import FIXTURES, run_cli
-from cbtest import assert_clean_failure as _one_line_exit_2
 
 from cbtools.errors import BadInput
 from cbtools.log import LogReader, LogWriter
 from cbtools.log.atomic import AtomicFile, partials, remove_stale_partials
+
+from cbtest import FIXTURES, run_cli
+from cbtest import assert_clean_failure as _one_line_exit_2
 
 STANDARD = FIXTURES / "log" / "standard.mcap"
 

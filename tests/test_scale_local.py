@@ -8,10 +8,11 @@ import sys
 import time
 
 import pytest
-from cbtest import ROOT, assert_clean_failure
 
 from cbtools.errors import BadInput
 from cbtools.pipeline import executors as X
+
+from cbtest import ROOT, assert_clean_failure
 
 
 def slow_square(x: int) -> int:

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
+
 from cbtest import ROOT
 
 ray = pytest.importorskip("ray")

@@ -181,9 +181,9 @@ def test_train_ctrl_log(tiny_logs):
 
 @needs_data
 def test_translate_end_to_end(tiny_logs, tmp_path):
-    from cbtest import run_cli
-
     from cbtools.log import LogReader
+
+    from cbtest import run_cli
 
     out = tmp_path / "translated.mcap"
     r = run_cli("translate", tiny_logs / "ctrl.mcap", tiny_logs / "videos.mcap", tiny_logs / "scenes.mcap",

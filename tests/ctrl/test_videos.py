@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from cbtest import assert_clean_failure, run_cli
 
 from cbtools.ctrl import names as N
 from cbtools.ctrl.videos.logio import read_scenes, read_videos, write_video
@@ -14,6 +13,8 @@ from cbtools.ctrl.videos.videos import sample_video, video_times
 from cbtools.errors import BadInput
 from cbtools.log import LogWriter
 from cbtools.sim import ceiling as C
+
+from cbtest import assert_clean_failure, run_cli
 
 
 def _demo_log(path, targets=((2, 0),), seed=0):

@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 import rdp
 from dtaidistance import dtw_ndim
-from lfd_synth import insertion_demos
 
 from cbtools.lfd import quat as Q
 from cbtools.lfd.align.align import (
@@ -17,6 +16,8 @@ from cbtools.lfd.align.align import (
     validate_demo,
     warp_onto,
 )
+
+from lfd_synth import insertion_demos
 
 
 @pytest.mark.parametrize("eps", [0.001, 0.01, 0.05])

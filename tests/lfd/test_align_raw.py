@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from cbtest import run_cli
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
@@ -34,6 +33,8 @@ from cbtools.lfd import quat as Q
 from cbtools.lfd.align.align import align_demos
 from cbtools.lfd.gc.logio import POSE_TYPE, pose_msg
 from cbtools.log import LogReader, LogWriter, read_frame
+
+from cbtest import run_cli
 
 NOISE = 0.001  # m, per axis
 LONG = (3000, 4200, 5700, 3600)  # samples per demo, at 500 Hz

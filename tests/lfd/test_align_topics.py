@@ -7,13 +7,14 @@ from __future__ import annotations
 import fnmatch
 
 import pytest
-from cbtest import assert_clean_failure
-from lfd_synth import insertion_demos, write_demos_log
 
 from cbtools.errors import BadInput
 from cbtools.lfd.demos.logio import load_demos, suggest_glob
 from cbtools.lfd.gc.logio import POSE_TYPE, pose_msg
 from cbtools.log import LogWriter
+
+from cbtest import assert_clean_failure
+from lfd_synth import insertion_demos, write_demos_log
 
 
 def write_topics(path, topics: dict, extra: dict | None = None):

@@ -2,13 +2,14 @@
 
 import numpy as np
 import pytest
-from lfd_synth import arc_demos, tube_demos
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation
 
 from cbtools.lfd import quat as Q
 from cbtools.lfd.gc.gc import build_gc, insertion_index
 from cbtools.lfd.gc.sections import periodic_spline, section_curves
+
+from lfd_synth import arc_demos, tube_demos
 
 
 def assert_proper_frames(frames):

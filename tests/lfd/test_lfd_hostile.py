@@ -8,15 +8,16 @@ import math
 
 import numpy as np
 import pytest
-from cbtest import FIXTURES, run_cli
-from cbtest import assert_clean_failure as clean_failure
-from lfd_synth import insertion_demos, write_demos_log
 
 from cbtools.errors import BadInput
 from cbtools.lfd import checks as K
 from cbtools.lfd.gc.logio import GC_TYPE, POSE_TYPE, pose_msg
 from cbtools.log import LogReader, LogWriter, stamp
 from cbtools.stage import get_stage, make_config, run_stage
+
+from cbtest import FIXTURES, run_cli
+from cbtest import assert_clean_failure as clean_failure
+from lfd_synth import insertion_demos, write_demos_log
 
 GC_LOG = FIXTURES / "gc" / "golden.mcap"
 JOINTS_LOG = FIXTURES / "ik" / "golden.mcap"

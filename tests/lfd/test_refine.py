@@ -2,13 +2,14 @@
 
 import numpy as np
 import pytest
-from lfd_synth import tube_demos
 from scipy.spatial.transform import Rotation
 
 from cbtools.lfd.gc.gc import build_gc
 from cbtools.lfd.reproduce.refine import boxes_array, check_collision, obb_aabb_overlap, refine
 from cbtools.lfd.reproduce.reproduce import reproduce
 from cbtools.sim import ceiling as C
+
+from lfd_synth import tube_demos
 
 
 def test_obb_test_matches_ceiling_separating_axes():

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from lfd_synth import arc_demos, insertion_demos
 from scipy.spatial.transform import Rotation
 
 from cbtools.lfd import quat as Q
@@ -16,6 +15,8 @@ from cbtools.lfd.reproduce.reproduce import (
     reproduce_detail,
     sample_section_point,
 )
+
+from lfd_synth import arc_demos, insertion_demos
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,6 @@ realistic cell (webs, arm_collision)."""
 
 import numpy as np
 import pytest
-from lfd_synth import tube_demos
 
 from cbtools.lfd.execution import evaluate as E
 from cbtools.lfd.experiment import experiment as X
@@ -13,6 +12,8 @@ from cbtools.lfd.gc.gc import build_gc
 from cbtools.lfd.reproduce.refine import refine
 from cbtools.lfd.reproduce.reproduce import reproduce
 from cbtools.sim import ceiling as C
+
+from lfd_synth import tube_demos
 
 
 def _result(method, reason, refined=False):

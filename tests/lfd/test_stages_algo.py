@@ -4,13 +4,14 @@ import json
 
 import numpy as np
 import pytest
-from lfd_synth import insertion_demos, write_demos_log
 
 from cbtools.errors import BadInput
 from cbtools.lfd.demos.logio import POSE_COLS
 from cbtools.lfd.gc.logio import POSE_TYPE, pose_msg
 from cbtools.log import LogReader, LogWriter, read_frame
 from cbtools.stage import run_stage
+
+from lfd_synth import insertion_demos, write_demos_log
 
 
 def one_channel_log(path, demo, topic="/tool/pose", frame="world"):

@@ -14,10 +14,8 @@ import sys
 import time
 from pathlib import Path
 
-import hostile_logs
 import numpy as np
 import pytest
-from cbtest import FIXTURES, run_cli
 
 from cbtools.errors import BadInput
 from cbtools.log import LogReader, LogWriter, limits, read_frame, stamp
@@ -26,6 +24,9 @@ from cbtools.log.info import describe
 from cbtools.log.msgdef import full_name, is_type_name, parse_msg
 from cbtools.log.schema import default_registry, registry_from_definition
 from cbtools.stage import run_stage
+
+import hostile_logs
+from cbtest import FIXTURES, run_cli
 
 STANDARD = FIXTURES / "log" / "standard.mcap"
 

@@ -8,8 +8,6 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import torch
-from cbtest import assert_clean_failure, run_cli
-from pose_logs import annotated, collected  # noqa: F401  (session fixtures)
 
 from cbtools.log import LogReader, LogWriter
 from cbtools.model_log import read_model, write_model
@@ -22,6 +20,9 @@ from cbtools.pose.hourglass.config import PRESET_NAMES
 from cbtools.pose.hourglass.net import PRESETS
 from cbtools.pose.lifting.net import LiftingNet
 from cbtools.stage import run_stage
+
+from cbtest import assert_clean_failure, run_cli
+from pose_logs import annotated, collected  # noqa: F401  (session fixtures)
 
 torch.set_num_threads(1)
 TINY = {"stacks": 1, "width": 16, "threads": 1, "batch": 4}

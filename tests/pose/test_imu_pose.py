@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from cbtest import assert_clean_failure, run_cli
 from scipy.spatial.transform import Rotation
 
 from cbtools.log import LogReader, LogWriter
@@ -20,6 +19,8 @@ from cbtools.pose.imu.kinematics import (
 )
 from cbtools.sim.excavator import IMU_BODIES, make_rig
 from cbtools.stage import run_stage
+
+from cbtest import assert_clean_failure, run_cli
 
 NOISE_FREE = {"gyro_noise": 0.0, "gyro_bias_rw": 0.0, "gyro_bias_init": 0.0, "accel_noise": 0.0,
                   "accel_bias_rw": 0.0, "accel_bias_init": 0.0, "attitude_noise": 0.0, "heading_drift": 0.0,

@@ -15,13 +15,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from cbtest import assert_clean_failure, run_cli
-from pose_logs import annotated, collected  # noqa: F401  (fixtures)
 
 from cbtools.log import LogReader, LogWriter
 from cbtools.pose import constants as C
 from cbtools.pose import messages as M
 from cbtools.pose.estimates import read_keypoints, write_estimates
+
+from cbtest import assert_clean_failure, run_cli
+from pose_logs import annotated, collected  # noqa: F401  (fixtures)
 
 KP = len(C.KEYPOINTS)
 SMALL_NET = {"width": 64, "epochs": 60, "batch": 64}

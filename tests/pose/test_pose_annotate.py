@@ -4,12 +4,13 @@ import json
 
 import numpy as np
 import pytest
-from pose_logs import annotated, collected  # noqa: F401  (fixtures)
 from scipy.spatial.transform import Rotation
 
 from cbtools.log import LogReader
 from cbtools.pose import constants as C
 from cbtools.pose.annotate.annotate import visibility
+
+from pose_logs import annotated, collected  # noqa: F401  (fixtures)
 
 
 def _world_T(transforms, frame):

@@ -10,12 +10,13 @@ import os
 
 import numpy as np
 import pytest
-from cbtest import FIXTURES, run_cli
 from PIL import Image
 
 from cbtools.errors import BadInput
 from cbtools.log import LogReader, LogWriter
 from cbtools.pose import constants as C
+
+from cbtest import FIXTURES, run_cli
 
 ANNOTATE_IN = FIXTURES / "annotate" / "input.mcap"   # excavator, raw rgb8, 8 frames of 64 px
 OCCLUDE_IN = FIXTURES / "occlude" / "input.mcap"     # kuka-bucket, png, 16 frames of 64 px

@@ -5,13 +5,14 @@ import json
 import numpy as np
 import pytest
 from PIL import Image
-from pose_logs import annotated, collected  # noqa: F401  (fixtures)
 
 from cbtools.errors import BadInput
 from cbtools.log import LogReader
 from cbtools.pose import constants as C
 from cbtools.pose.messages import decode_image
 from cbtools.stage import run_stage
+
+from pose_logs import annotated, collected  # noqa: F401  (fixtures)
 
 
 def _export_folder(annotated, folder):

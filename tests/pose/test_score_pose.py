@@ -7,8 +7,6 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from cbtest import assert_clean_failure, run_cli
-from pose_logs import annotated, collected  # noqa: F401  (fixtures)
 
 from cbtools.log import LogReader, LogWriter, Provenance
 from cbtools.pose import constants as C
@@ -16,6 +14,9 @@ from cbtools.pose.estimates import read_keypoints, write_estimates
 from cbtools.pose.scoring.logio import TOPIC_SUMMARY, read_result, score_logs
 from cbtools.pose.tftree import TfTree
 from cbtools.stage import run_stage
+
+from cbtest import assert_clean_failure, run_cli
+from pose_logs import annotated, collected  # noqa: F401  (fixtures)
 
 TIP = C.KEYPOINTS.index("bucket_tip")
 SHIFT_PX = np.array([3.0, 4.0])                 # a 5-px 2D error everywhere

@@ -4,7 +4,6 @@ import time
 import numpy as np
 import paho.mqtt.client as mqtt
 import pytest
-from twin_brokers import MOSQUITTO, Mosquitto
 
 from cbtools.twin import constants as C
 from cbtools.twin.codec import FixedWidthCodec, Frame, LosslessCodec
@@ -14,6 +13,8 @@ from cbtools.twin.mqtt import MqttLink
 from cbtools.twin.planner import experiment_plan
 from cbtools.twin.runner import run_session
 from cbtools.twin.transport import TransportError, free_port
+
+from twin_brokers import MOSQUITTO, Mosquitto
 
 
 @pytest.fixture

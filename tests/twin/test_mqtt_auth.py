@@ -6,10 +6,11 @@ import time
 from pathlib import Path
 
 import pytest
-from twin_brokers import MOSQUITTO, MOSQUITTO_PASSWD, OPENSSL, Mosquitto, make_test_certs
 
 from cbtools.log import LogReader
 from cbtools.twin import constants as C
+
+from twin_brokers import MOSQUITTO, MOSQUITTO_PASSWD, OPENSSL, Mosquitto, make_test_certs
 
 PASSWORD = "Pw-9f3k2!x"          # distinctive: grep for it in bytes
 USER = "alice"
