@@ -278,13 +278,19 @@ def _execute(args) -> tuple[list[Plan], list[E.TrialResult]]:
     return plans, results
 
 
+SERIAL_SHARDS = 4
+"""Shards of the work in one process (progress steps; see `execute`)."""
+
+
 def execute(work: list[Unit], gcs: dict, cfg: ExperimentConfig, progress=None):
     """Run the units as shards on the stage's executor (cbtools.pipeline.executors: `cfg.processes`
     local processes unless it runs on Ray); (plans, results), shard by shard in shard order."""
     from cbtools.pipeline import executors
 
     ex = executors.current(cfg.processes)
-    n_shards = 1 if ex.parallelism == 1 else max(1, min(len(work), ex.parallelism * 4))
+    # one process still takes a few shards, so its progress moves (each costs one world
+    # and solver set-up, about a second); the results do not depend on the sharding
+    n_shards = max(1, min(len(work), ex.parallelism * 4 if ex.parallelism > 1 else SERIAL_SHARDS))
     shards = [work[k::n_shards] for k in range(n_shards)]
     plans, results = [], []
     for p, r in ex.map(_execute, shards, shared=(gcs, cfg), passthrough=(E.TrialTooLong,),
