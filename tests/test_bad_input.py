@@ -104,11 +104,16 @@ def test_wrong_message_type_names_topic_and_types(tmp_path, capsys):
 
     @cli_module.app.command("test-needs-joints")
     def _cmd(log: str, output: str = typer.Option(..., "-o")):
+        """A test's command (removed again below: the app is shared by every test here)."""
         from cbtools.cli_util import invoke
         invoke("test-needs-joints", [log], output, {})
 
-    with pytest.raises(SystemExit) as exc:
-        main(["test-needs-joints", str(STANDARD), "-o", str(out)])
+    try:
+        with pytest.raises(SystemExit) as exc:
+            main(["test-needs-joints", str(STANDARD), "-o", str(out)])
+    finally:
+        cli_module.app.registered_commands[:] = [
+            c for c in cli_module.app.registered_commands if c.name != "test-needs-joints"]
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "expected sensor_msgs/msg/JointState" in err[0]
