@@ -43,7 +43,7 @@ def one_ray_at_a_time(tmp_path_factory):
             fcntl.flock(f, fcntl.LOCK_UN)
 
 def start_ray(num_cpus: int = 2):
-    ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
 
 
 @pytest.fixture

@@ -276,7 +276,7 @@ def connect(address: str = ""):
         if address:
             ray.init(address=address, runtime_env=_runtime_env(), **quiet)
         else:
-            ray.init(num_cpus=os.cpu_count(), include_dashboard=False, **quiet)
+            ray.init(address="local", num_cpus=os.cpu_count(), include_dashboard=False, **quiet)
     except ConnectionError as exc:
         raise BadInput(f"--ray-address {address}: no Ray cluster answers there ({exc})") from None
     return ray

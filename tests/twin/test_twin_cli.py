@@ -2,6 +2,7 @@
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -14,7 +15,6 @@ from cbtools.twin.config import TwinRunConfig
 from cbtools.twin.kinematics import chain
 from cbtools.twin.planner import experiment_plan
 from cbtools.twin.runner import run_session
-from cbtools.twin.transport import free_port
 
 
 def test_run_then_analyze_json(cli, tmp_path):
@@ -62,8 +62,12 @@ def test_run_then_analyze_json(cli, tmp_path):
 
 
 def test_unreachable_broker_exits_2_naming_it(cli, tmp_path):
-    port = free_port()
-    r = cli("twin", "run", "-o", tmp_path / "x.mcap", "--broker", f"mqtt://127.0.0.1:{port}")
+    # a port held bound but not listening: refused for the whole test, and no other process
+    # (another test run's broker) can take it meanwhile
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as held:
+        held.bind(("127.0.0.1", 0))
+        port = held.getsockname()[1]
+        r = cli("twin", "run", "-o", tmp_path / "x.mcap", "--broker", f"mqtt://127.0.0.1:{port}")
     assert r.returncode == 2
     assert f"127.0.0.1:{port}" in r.stderr and "Traceback" not in r.stderr
     assert not list(tmp_path.iterdir())
