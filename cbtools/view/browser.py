@@ -12,7 +12,6 @@ import contextlib
 import json
 import os
 import shutil
-import socket
 import subprocess
 import sys
 import tempfile
@@ -20,6 +19,8 @@ import time
 import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
+
+from cbtools.view.viewer import free_port
 
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync",
@@ -45,12 +46,6 @@ def why_no_browser() -> str | None:
     except ImportError:
         return "the websockets package is not installed"
     return None
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _wait_http(url: str, timeout_s: float) -> None:
@@ -97,7 +92,7 @@ def serve_rrd(rrd: Path, timeout_s: float = 30.0) -> Iterator[str]:
     """Rerun's web viewer (`rerun --serve-web`, on free local ports) and the .rrd as a file
     it loads, as a recording opened from disk (not a live stream); yields the page's URL."""
     rerun = Path(sys.executable).with_name("rerun")
-    web, grpc = _free_port(), _free_port()
+    web, grpc = free_port(), free_port()
     proc = subprocess.Popen([str(rerun) if rerun.exists() else "rerun", "--serve-web",
                              "--web-viewer-port", str(web), "--port", str(grpc)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,

@@ -136,7 +136,8 @@ def _start(exe: str, port: int, start_s: float, out) -> str | None:
     return None
 
 
-def _free_port() -> int:
+def free_port() -> int:
+    """A port on BIND_IP that nothing listens on now (the OS's pick)."""
     with socket.socket() as s:
         s.bind((BIND_IP, 0))
         return s.getsockname()[1]
@@ -161,7 +162,7 @@ def serve_web(rec, web_port: int | None = None, tries: int = 5) -> Served:
     except Exception as exc:  # noqa: BLE001
         raise CbtoolsError(f"cannot serve the recording ({exc}); write a file with --save FILE.rrd "
                            "and open it with `rerun FILE.rrd`") from None
-    port = web_port if web_port else (WEB_PORT if _port_free(WEB_PORT) else _free_port())
+    port = web_port if web_port else (WEB_PORT if _port_free(WEB_PORT) else free_port())
     for attempt in range(tries):
         try:
             rr.serve_web_viewer(bind_ip=BIND_IP, web_port=port, open_browser=False, connect_to=grpc_uri)
@@ -170,7 +171,7 @@ def serve_web(rec, web_port: int | None = None, tries: int = 5) -> Served:
             if web_port or attempt == tries - 1:
                 raise CbtoolsError(f"cannot serve the web viewer on {BIND_IP}:{port} ({exc}); "
                                    "choose another --web-port, or write a file with --save FILE.rrd") from None
-            port = _free_port()
+            port = free_port()
     url = f"http://{BIND_IP}:{port}/?url={urllib.parse.quote(grpc_uri, safe='')}"
     grpc_port = urllib.parse.urlsplit(grpc_uri.replace("rerun+", "", 1)).port
     say(f"web viewer at {url}")

@@ -5,7 +5,6 @@ prints its URL, and never shows a traceback; --web does the same anywhere."""
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -21,12 +20,6 @@ LOG = ROOT / "fixtures" / "align" / "input.mcap"
 EXE = Path(sys.executable).parent / "cbtools"
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _headless_env(**extra) -> dict:
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     venv_bin = str(Path(sys.executable).parent)
@@ -38,7 +31,7 @@ def _headless_env(**extra) -> dict:
 def _serve(tmp_path, *args: str) -> tuple[str, str]:
     """Run `cbtools view LOG ARGS` headless; once it prints the URL, fetch the page, then stop
     it. (page, everything it printed)."""
-    port = _free_port()
+    port = viewer.free_port()
     err = tmp_path / "stderr.txt"
     with open(err, "wb") as f:
         proc = subprocess.Popen([str(EXE), "view", str(LOG), "--web-port", str(port), *args],
@@ -80,7 +73,7 @@ def test_web_flag_serves_the_web_viewer(tmp_path):
 
 
 def test_serve_seconds_ends_it_cleanly(tmp_path):
-    r = subprocess.run([str(EXE), "view", str(LOG), "--web", "--web-port", str(_free_port())],
+    r = subprocess.run([str(EXE), "view", str(LOG), "--web", "--web-port", str(viewer.free_port())],
                        capture_output=True, text=True, cwd=tmp_path, timeout=120,
                        env=_headless_env(CBTOOLS_VIEW_SERVE_S="0"))
     assert r.returncode == 0, r.stderr
@@ -118,5 +111,5 @@ def test_a_viewer_that_exits_at_start_falls_back_with_its_reason(tmp_path):
     fake.write_text("#!/bin/sh\necho 'Error: winit EventLoopError: Failed to open connection to X server' >&2\n"
                     "exit 1\n")
     fake.chmod(0o755)
-    why = viewer.spawn_native(None, str(fake), port=_free_port(), start_s=10)
+    why = viewer.spawn_native(None, str(fake), port=viewer.free_port(), start_s=10)
     assert why is not None and "Failed to open connection to X server" in why
