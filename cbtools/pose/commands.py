@@ -70,9 +70,9 @@ def _score(kwargs: dict, inputs: list[Path], params: dict) -> None:
 
 
 def _imu_report(figures: dict, kwargs: dict) -> None:
+    """`_report`, silent with --quiet (imu-pose has always honoured it; the others print)."""
     if not kwargs.get("quiet"):
-        typer.echo(f"wrote {kwargs['output']}: " + ", ".join(f"{k}={v}" for k, v in figures.items()),
-                   err=True)
+        _report(figures, kwargs)
 
 
 def register(app: typer.Typer) -> None:
